@@ -1,0 +1,1 @@
+//! Configuration: see SPEC §8.

@@ -1,0 +1,2 @@
+//! The `precess` command line.
+fn main() {}
