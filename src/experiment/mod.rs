@@ -1,1 +1,3 @@
-//! `experiment`: see SPEC.
+//! Experiments: benchmarks of the model, sweeps and reports.
+
+pub mod model_bench;

@@ -1,1 +1,41 @@
-//! The uniform-curvature inextensible shell model (paper sections 3–4). Pure: no I/O.
+//! The uniform-curvature inextensible shell model (paper sections 3–4). Pure: no I/O, no
+//! clocks, no logging.
+//!
+//! - [`params`]: parameters and their validation (eq:Dmatrix);
+//! - [`cone`]: coordinates k ↔ κ (eq:ccoorho) and the cone (eq:conedef, eq:konC, eq:phitheta);
+//! - [`energy`]: U(θ) and its derivatives (eq:mincone2, eq:kmtheta);
+//! - [`equilibria`]: every equilibrium of a target curvature;
+//! - [`piezo`]: the MFC map voltages → k̄ (eq:barkv, eq:actuationsplitk);
+//! - [`geometry`]: the cylinder shape, peripheral displacement (eq:wkrel) and a mesh;
+//! - [`tracker`]: the quasi-static tracker with snap-through detection;
+//! - [`dynamic`]: the one-degree-of-freedom dynamic fidelity;
+//! - [`threshold`]: the actuation thresholds V̄*, V̄** (eq:rhostar, eq:thresholdUC).
+
+pub mod cone;
+pub mod dynamic;
+pub mod energy;
+pub mod equilibria;
+pub mod geometry;
+pub mod params;
+pub mod piezo;
+pub mod quartic;
+pub mod threshold;
+pub mod tracker;
+
+pub use cone::Cone;
+pub use energy::Potential;
+pub use equilibria::{Equilibria, Equilibrium, equilibria_of, wrap_tau};
+pub use params::{ActuatorParams, Material, ModelError, ShellParams};
+
+/// Every equilibrium of the Voigt target curvature `kbar_voigt` = (k̄11, k̄22, 2k̄12) for a
+/// material. Errors on non-finite input.
+pub fn equilibria(material: Material, kbar_voigt: [f64; 3]) -> Result<Equilibria, ModelError> {
+    for (name, v) in ["kbar11", "kbar22", "kbar12x2"].into_iter().zip(kbar_voigt) {
+        if !v.is_finite() {
+            return Err(ModelError::NonFiniteInput { name, value: v });
+        }
+    }
+    let cone = Cone::new(material);
+    let pot = Potential::from_voigt(&cone, kbar_voigt);
+    Ok(equilibria_of(&cone, &pot))
+}

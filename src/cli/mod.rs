@@ -1,0 +1,80 @@
+//! Command-line parsing and dispatch.
+
+use clap::{Parser, Subcommand};
+
+mod uc;
+
+/// Exit code for bad input (config, argument, file).
+pub const EXIT_BAD_INPUT: i32 = 2;
+/// Exit code for a runtime failure.
+pub const EXIT_FAILURE: i32 = 1;
+
+/// An error with the exit code it maps to.
+#[derive(Debug)]
+pub struct CliError {
+    /// 1 or 2.
+    pub code: i32,
+    /// The message the user reads.
+    pub message: String,
+}
+
+impl CliError {
+    /// Bad input (exit 2).
+    pub fn bad_input(message: impl Into<String>) -> Self {
+        Self {
+            code: EXIT_BAD_INPUT,
+            message: message.into(),
+        }
+    }
+    /// Runtime failure (exit 1).
+    pub fn failure(message: impl Into<String>) -> Self {
+        Self {
+            code: EXIT_FAILURE,
+            message: message.into(),
+        }
+    }
+}
+
+/// Result of a command.
+pub type CliResult = Result<(), CliError>;
+
+/// Real-time actuation controller for a piezo-actuated neutrally-stable shell.
+#[derive(Parser, Debug)]
+#[command(name = "precess", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// The uniform-curvature shell model: equilibria, tracking, thresholds.
+    #[command(subcommand)]
+    Uc(uc::UcCommand),
+    /// Benchmarks: the model's speed against error, the loop's timing.
+    #[command(subcommand)]
+    Bench(uc::BenchCommand),
+}
+
+/// Parses the arguments, runs the command and returns the exit code.
+pub fn main() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { EXIT_BAD_INPUT } else { 0 };
+            let _ = e.print();
+            return code;
+        }
+    };
+    let result = match cli.command {
+        Command::Uc(c) => uc::run(c),
+        Command::Bench(c) => uc::run_bench(c),
+    };
+    match result {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("precess: {}", e.message);
+            e.code
+        }
+    }
+}

@@ -1,0 +1,204 @@
+//! Shell and actuator parameters (paper eq:Dmatrix, eq:barkv) with validation.
+
+use std::f64::consts::PI;
+
+/// Copper density of the paper's disk, kg/m³ (section 5a).
+pub const COPPER_DENSITY_KG_PER_M3: f64 = 9690.0;
+
+/// An invalid model parameter: names the parameter, its value and the violated condition.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// A parameter outside its admissible range (or not finite).
+    #[error("model parameter {name} = {value}: {condition}")]
+    InvalidParameter {
+        /// Parameter name as in the config (`nu`, `beta`, ...).
+        name: &'static str,
+        /// The offending value.
+        value: f64,
+        /// The condition it violates.
+        condition: &'static str,
+    },
+    /// An input curvature or voltage that is not finite.
+    #[error("non-finite input {name} = {value}")]
+    NonFiniteInput {
+        /// What the input was.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+fn check(
+    name: &'static str,
+    value: f64,
+    ok: bool,
+    condition: &'static str,
+) -> Result<(), ModelError> {
+    if value.is_finite() && ok {
+        Ok(())
+    } else {
+        Err(ModelError::InvalidParameter {
+            name,
+            value,
+            condition,
+        })
+    }
+}
+
+/// The dimensionless material parameters of eq:Dmatrix: enough for the cone geometry and
+/// every equilibrium (the energy per unit `2D`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Material {
+    /// Poisson ratio ν (requires ν² < β).
+    pub nu: f64,
+    /// Ratio of Young moduli β = E₂/E₁ (0 < β ≤ 1).
+    pub beta: f64,
+    /// Dimensionless shear stiffness α (> 0; 1 for an isotropic material).
+    pub alpha: f64,
+}
+
+impl Material {
+    /// Validates the conditions of eq:Dmatrix (positive-definite stiffness), all finite.
+    pub fn new(nu: f64, beta: f64, alpha: f64) -> Result<Self, ModelError> {
+        check(
+            "beta",
+            beta,
+            0.0 < beta && beta <= 1.0,
+            "must satisfy 0 < beta <= 1 (eq:Dmatrix)",
+        )?;
+        check(
+            "nu",
+            nu,
+            nu * nu < beta,
+            "must satisfy nu^2 < beta (eq:Dmatrix)",
+        )?;
+        check("alpha", alpha, alpha > 0.0, "must be > 0 (eq:Dmatrix)")?;
+        Ok(Self { nu, beta, alpha })
+    }
+}
+
+/// The shell of the paper: material, bending stiffness, geometry and plastic curvature.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShellParams {
+    /// Dimensionless material parameters.
+    pub material: Material,
+    /// Bending stiffness D of eq:Dmatrix, N·m³ (includes the disk area: D = S·E₁h³/(12(1−ν²))).
+    pub bending_stiffness_nm3: f64,
+    /// Disk radius L, m.
+    pub radius_m: f64,
+    /// Disk thickness h, m.
+    pub thickness_m: f64,
+    /// Isotropic plastic curvature k̄P, 1/m (any sign: negative bends the other way).
+    pub plastic_curvature_per_m: f64,
+    /// Mass density, kg/m³ (for the `dynamic` fidelity's inertia).
+    pub density_kg_per_m3: f64,
+}
+
+impl ShellParams {
+    /// Validates every parameter; the error names the first bad one.
+    pub fn new(
+        material: Material,
+        bending_stiffness_nm3: f64,
+        radius_m: f64,
+        thickness_m: f64,
+        plastic_curvature_per_m: f64,
+    ) -> Result<Self, ModelError> {
+        check(
+            "bending_stiffness_nm3",
+            bending_stiffness_nm3,
+            bending_stiffness_nm3 > 0.0,
+            "must be > 0 (eq:Dmatrix)",
+        )?;
+        check("radius_m", radius_m, radius_m > 0.0, "must be > 0")?;
+        check("thickness_m", thickness_m, thickness_m > 0.0, "must be > 0")?;
+        check(
+            "plastic_curvature_per_m",
+            plastic_curvature_per_m,
+            true,
+            "must be finite",
+        )?;
+        Ok(Self {
+            material,
+            bending_stiffness_nm3,
+            radius_m,
+            thickness_m,
+            plastic_curvature_per_m,
+            density_kg_per_m3: COPPER_DENSITY_KG_PER_M3,
+        })
+    }
+
+    /// The paper's prototype with MFCs (section 5b, SPEC §8): D = 0.0183 N·m³, β = 1,
+    /// ν = 0.329, α = 1.08 (identified), L = 122.5 mm, h = 0.3 mm, k̄P = 3.28 1/m.
+    pub fn paper() -> Self {
+        Self::new(
+            Material::new(0.329, 1.0, 1.08).expect("valid"),
+            0.0183,
+            0.1225,
+            0.0003,
+            3.28,
+        )
+        .expect("valid")
+    }
+
+    /// Critical inelastic curvature of the extensible model, eq:bifextensible:
+    /// k̄* = 8 h / ((1+ν)^{3/2} L²). The inextensible model needs |k̄P| ≳ 2 k̄*.
+    pub fn extensible_critical_curvature_per_m(&self) -> f64 {
+        8.0 * self.thickness_m / ((1.0 + self.material.nu).powf(1.5) * self.radius_m.powi(2))
+    }
+
+    /// A warning when |k̄P| < 2·k̄* (eq:bifextensible): the inextensible model is then out of
+    /// its range of validity.
+    pub fn validity_warning(&self) -> Option<String> {
+        let k_star = self.extensible_critical_curvature_per_m();
+        (self.plastic_curvature_per_m.abs() < 2.0 * k_star).then(|| {
+            format!(
+                "plastic curvature |{}| 1/m < 2 k* = {:.4} 1/m (eq:bifextensible): the inextensible \
+                 uniform-curvature model is out of its range",
+                self.plastic_curvature_per_m,
+                2.0 * k_star
+            )
+        })
+    }
+}
+
+/// MFC actuators (eq:barkv): couplings χ₁ (along the fibres), χ₂ (across) and the three
+/// directions φᵢ.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActuatorParams {
+    /// Curvature per volt along the actuator axis, 1/(V·m).
+    pub chi1_per_v_m: f64,
+    /// Curvature per volt across the actuator axis, 1/(V·m).
+    pub chi2_per_v_m: f64,
+    /// Directions φ₁, φ₂, φ₃ of the three actuator pairs, rad.
+    pub directions_rad: [f64; 3],
+}
+
+impl ActuatorParams {
+    /// Validates (finite values; χ₁ ≠ χ₂ so that the actuation is not purely isotropic).
+    pub fn new(
+        chi1_per_v_m: f64,
+        chi2_per_v_m: f64,
+        directions_rad: [f64; 3],
+    ) -> Result<Self, ModelError> {
+        check("chi1_per_v_m", chi1_per_v_m, true, "must be finite")?;
+        check(
+            "chi2_per_v_m",
+            chi2_per_v_m,
+            chi2_per_v_m != chi1_per_v_m,
+            "must differ from chi1_per_v_m (otherwise the actuation cannot rotate the curvature)",
+        )?;
+        for d in directions_rad {
+            check("directions_rad", d, true, "must be finite")?;
+        }
+        Ok(Self {
+            chi1_per_v_m,
+            chi2_per_v_m,
+            directions_rad,
+        })
+    }
+
+    /// The paper's MFC 8514P1 pairs: χ₁ = −2.46e−4, χ₂ = 1.07e−4 1/(V·m), φ = π/2, −π/6, π/6.
+    pub fn paper() -> Self {
+        Self::new(-2.46e-4, 1.07e-4, [PI / 2.0, -PI / 6.0, PI / 6.0]).expect("valid")
+    }
+}
