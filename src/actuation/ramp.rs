@@ -108,6 +108,16 @@ impl Envelope {
         tick >= self.ramp_in_ticks
     }
 
+    /// Length of the ramp in, ticks.
+    pub fn ramp_in_ticks(&self) -> u64 {
+        self.ramp_in_ticks
+    }
+
+    /// Length of the ramp out, ticks.
+    pub fn ramp_out_ticks(&self) -> u64 {
+        self.ramp_out_ticks
+    }
+
     /// First tick of the ramp out (scheduled or requested).
     pub fn stop_tick(&self) -> u64 {
         self.stop_tick
