@@ -1,9 +1,11 @@
 //! Property tests of the actuation path (SPEC §4): safety chain, envelope, waveform phase.
-#![allow(clippy::needless_range_loop, clippy::manual_range_contains)] // explicit indices and containment read like the spec
 //!
 //! Cases per property: `PROPTEST_CASES` if set (proptest reads it), else 100 000. These are
 //! cheap; for a long run use
 //! `PROPTEST_CASES=1000000 cargo test --release --test actuation_props` (1e6 per property).
+
+// Explicit channel indices and containment comparisons read like the spec.
+#![allow(clippy::needless_range_loop, clippy::manual_range_contains)]
 
 use std::f64::consts::PI;
 
