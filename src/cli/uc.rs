@@ -3,7 +3,12 @@
 use clap::{Args, Subcommand};
 use serde::Serialize;
 
-use precess::model::{self, Equilibria, Material};
+use std::f64::consts::{PI, TAU};
+
+use precess::config::Config;
+use precess::model::threshold::{CardioidActuation, ThresholdOptions};
+use precess::model::tracker::QuasiStaticTracker;
+use precess::model::{self, ActuatorParams, Equilibria, Material, Potential, ShellParams};
 
 use super::{CliError, CliResult};
 
@@ -15,6 +20,44 @@ pub enum UcCommand {
     /// Prints θ ∈ [0, 2π) on the cone, κm, the curvature magnitude k and axis φ of the
     /// cylinder, the energy U = ½‖κ − κ̄‖² and stability; or `neutral` when U(θ) is constant.
     Equilibria(EquilibriaArgs),
+    /// Quasi-static tracking over one cardioid cycle t ∈ [0, 2π] from the global minimum at
+    /// t = 0: θ (unwrapped), φ and the snap-throughs, for the shell of CONFIG.
+    Track(TrackArgs),
+    /// The actuation thresholds V̄* and V̄** of CONFIG's shell under the cardioid law,
+    /// computed numerically, beside the paper's linearised eq:thresholdUC.
+    Threshold(ThresholdArgs),
+}
+
+/// Arguments of `uc track`.
+#[derive(Args, Debug)]
+pub struct TrackArgs {
+    /// TOML config holding [shell] and [actuators] (directly or by `include`).
+    config: std::path::PathBuf,
+    /// Cardioid amplitude V̄, volts (> 0).
+    #[arg(long)]
+    amplitude: f64,
+    /// Phase steps over the cycle.
+    #[arg(long, default_value_t = 3600, value_parser = clap::value_parser!(u32).range(1..=100_000_000))]
+    steps: u32,
+    /// Print JSON (SPEC §9 shape).
+    #[arg(long)]
+    json: bool,
+}
+
+/// Arguments of `uc threshold`.
+#[derive(Args, Debug)]
+pub struct ThresholdArgs {
+    /// TOML config holding [shell] and [actuators].
+    config: std::path::PathBuf,
+    /// Phase steps per cycle for the tracked threshold V̄*.
+    #[arg(long, default_value_t = 32768, value_parser = clap::value_parser!(u32).range(64..=10_000_000))]
+    steps: u32,
+    /// Bisection tolerance, volts.
+    #[arg(long, default_value_t = 1e-6)]
+    tolerance_v: f64,
+    /// Print JSON (SPEC §9 shape, with added fields).
+    #[arg(long)]
+    json: bool,
 }
 
 /// `precess bench` subcommands.
@@ -84,7 +127,107 @@ struct EquilibriaJson<'a> {
 pub fn run(cmd: UcCommand) -> CliResult {
     match cmd {
         UcCommand::Equilibria(a) => equilibria(a),
+        UcCommand::Track(a) => track(a),
+        UcCommand::Threshold(a) => threshold(a),
     }
+}
+
+fn load_shell(path: &std::path::Path) -> Result<(ShellParams, ActuatorParams), CliError> {
+    let cfg = Config::load_for_model(path).map_err(|e| CliError::bad_input(e.to_string()))?;
+    let shell = cfg.shell_params().map_err(|e| CliError::bad_input(format!("{}: {e}", path.display())))?;
+    let act = cfg.actuator_params().map_err(|e| CliError::bad_input(format!("{}: {e}", path.display())))?;
+    if let Some(w) = shell.validity_warning() {
+        eprintln!("warning: {w}");
+    }
+    Ok((shell, act))
+}
+
+#[derive(Serialize)]
+struct SnapJson {
+    t: f64,
+    dtheta: f64,
+}
+
+#[derive(Serialize)]
+struct TrackJson {
+    t: Vec<f64>,
+    theta: Vec<f64>,
+    phi: Vec<f64>,
+    snaps: Vec<SnapJson>,
+}
+
+fn track(a: TrackArgs) -> CliResult {
+    if !(a.amplitude.is_finite() && a.amplitude > 0.0) {
+        return Err(CliError::bad_input(format!("--amplitude {}: must be a finite voltage > 0", a.amplitude)));
+    }
+    let (shell, act) = load_shell(&a.config)?;
+    let ca = CardioidActuation::new(&shell, &act);
+    let steps = a.steps as usize;
+    let mut tr = QuasiStaticTracker::at_global_minimum(ca.cone, ca.kbar(a.amplitude, 0.0));
+    let mut out = TrackJson {
+        t: Vec::with_capacity(steps + 1),
+        theta: Vec::with_capacity(steps + 1),
+        phi: Vec::with_capacity(steps + 1),
+        snaps: Vec::new(),
+    };
+    let mut push = |out: &mut TrackJson, t: f64, theta: f64, pot: &Potential| {
+        let (_, phi) = ca.cone.cylinder(pot.kappa_m(theta), theta);
+        // φ is an axis (mod π): unwrap it for a continuous curve.
+        let phi = match out.phi.last() {
+            Some(&prev) => phi + PI * ((prev - phi) / PI).round(),
+            None => phi,
+        };
+        out.t.push(t);
+        out.theta.push(theta);
+        out.phi.push(phi);
+    };
+    push(&mut out, 0.0, tr.theta_unwrapped(), &ca.potential(a.amplitude, 0.0));
+    let dt = TAU / steps as f64;
+    for i in 1..=steps {
+        let t = TAU * i as f64 / steps as f64;
+        let step = tr.step(ca.kbar(a.amplitude, t));
+        if let Some(s) = step.snap {
+            out.snaps.push(SnapJson {
+                t: t - dt + s.fraction * dt,
+                dtheta: s.dtheta(),
+            });
+        }
+        push(&mut out, t, step.theta_unwrapped, &ca.potential(a.amplitude, t));
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&out).expect("serialisable"));
+    } else {
+        let rot = out.theta.last().unwrap() - out.theta[0];
+        println!("amplitude {} V, {} steps: θ {:.6} → {:.6} rad (rotation {:.6} rad), {} snap-through(s)", a.amplitude, steps, out.theta[0], out.theta.last().unwrap(), rot, out.snaps.len());
+        for s in &out.snaps {
+            println!("  snap at t = {:.9} rad: Δθ = {:.6} rad", s.t, s.dtheta);
+        }
+    }
+    Ok(())
+}
+
+fn threshold(a: ThresholdArgs) -> CliResult {
+    if !(a.tolerance_v.is_finite() && a.tolerance_v > 0.0) {
+        return Err(CliError::bad_input(format!("--tolerance-v {}: must be > 0", a.tolerance_v)));
+    }
+    let (shell, act) = load_shell(&a.config)?;
+    let opts = ThresholdOptions {
+        steps_per_cycle: a.steps as usize,
+        tolerance_v: a.tolerance_v,
+        ..ThresholdOptions::default()
+    };
+    let th = precess::model::threshold::thresholds(&shell, &act, &opts);
+    if a.json {
+        println!("{}", serde_json::to_string(&th).expect("serialisable"));
+    } else {
+        let f = |v: Option<f64>| v.map(|x| format!("{x:.6} V")).unwrap_or_else(|| "not found".into());
+        println!("V* (tracking: branch from t = 0 completes the precession): {}", f(th.v_star));
+        println!("V** (root count: two equilibria at every phase):         {}", f(th.v_double_star));
+        println!("V** (tracking: no snap-through in the cycle):            {}", f(th.v_double_star_tracked));
+        println!("V** linearised, eq:thresholdUC:                            {:.6} V (V* ≈ V**/2 = {:.6} V)", th.v_double_star_linear, th.v_star_linear);
+        println!("rho* = {:.6e}, rho** = {:.6e} (eq:rhostar); bisection tolerance {} V, {} steps/cycle", th.rho_star, th.rho_double_star, th.tolerance_v, th.steps_per_cycle);
+    }
+    Ok(())
 }
 
 fn equilibria(a: EquilibriaArgs) -> CliResult {

@@ -20,6 +20,7 @@
 pub mod angle;
 pub mod embedded;
 mod error;
+mod model_params;
 mod source;
 mod validate;
 
@@ -464,8 +465,35 @@ impl Config {
         name: &str,
         resolver: &dyn IncludeResolver,
     ) -> Result<Config, ConfigError> {
+        Self::parse(text, name, resolver, false)
+    }
+
+    /// Loads a file for the model commands (`uc`, `identify`, `scene`), which need only
+    /// `[shell]` and `[actuators]`: a missing `[waveform]` is filled with a placeholder
+    /// (1500 V, π/30 rad/s) that those commands never use. Never used to drive a backend.
+    pub fn load_for_model(path: &Path) -> Result<Config, ConfigError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            file: name.clone(),
+            source,
+        })?;
+        Self::parse(&text, &name, &FsResolver, true)
+    }
+
+    fn parse(
+        text: &str,
+        name: &str,
+        resolver: &dyn IncludeResolver,
+        model_only: bool,
+    ) -> Result<Config, ConfigError> {
         let (mut table, prov) = source::load_merged(text, name, resolver)?;
         let mut prov = prov;
+        if model_only && !table.contains_key("waveform") {
+            let mut w = Table::new();
+            w.insert("amplitude_v".into(), Value::Float(1500.0));
+            w.insert("rate_rad_per_s".into(), Value::Float(std::f64::consts::PI / 30.0));
+            table.insert("waveform".into(), Value::Table(w));
+        }
         convert_angles(&mut table, &prov)?;
         source_defaults_from_sweep(&mut table, &mut prov);
         check_unknown_keys(&table, "", &prov)?;

@@ -92,6 +92,12 @@ impl Cone {
     /// finite as ν → √β).
     pub fn voigt_at(&self, kappa_m: f64, theta: f64) -> [f64; 3] {
         let (s, c) = theta.sin_cos();
+        self.voigt_at_sc(kappa_m, s, c)
+    }
+
+    /// [`Cone::voigt_at`] from sin θ and cos θ.
+    #[inline]
+    pub fn voigt_at_sc(&self, kappa_m: f64, s: f64, c: f64) -> [f64; 3] {
         let m = kappa_m / self.s_plus;
         let d = kappa_m * c * self.a_over_s_minus;
         [
@@ -108,7 +114,12 @@ impl Cone {
     /// (mod π). (The paper's figure caption `k = κm/√(1+ν)` misses the factor 2.) k carries
     /// the sign of κm: negative on the other nappe.
     pub fn cylinder(&self, kappa_m: f64, theta: f64) -> (f64, f64) {
-        let k = self.voigt_at(kappa_m, theta);
+        Self::cylinder_of_voigt(self.voigt_at(kappa_m, theta))
+    }
+
+    /// k and φ of a rank-one Voigt curvature (see [`Cone::cylinder`]).
+    #[inline]
+    pub fn cylinder_of_voigt(k: [f64; 3]) -> (f64, f64) {
         let magnitude = k[0] + k[1];
         let sign = if magnitude < 0.0 { -1.0 } else { 1.0 };
         let mut phi = 0.5 * (sign * k[2]).atan2(sign * (k[0] - k[1]));

@@ -106,8 +106,9 @@ impl Potential {
         self.g_dg_sc(s, c)
     }
 
+    /// G and G' from sin θ and cos θ.
     #[inline]
-    fn g_dg_sc(&self, s: f64, c: f64) -> (f64, f64) {
+    pub fn g_dg_sc(&self, s: f64, c: f64) -> (f64, f64) {
         let g = self.p * c - self.r * s + self.s * s * c;
         let dg = -self.p * s - self.r * c + self.s * (c * c - s * s);
         (g, dg)
@@ -117,6 +118,11 @@ impl Potential {
     /// cancellation when κ̄ is on the cone and U ≈ 0).
     pub fn energy(&self, theta: f64) -> f64 {
         let (s, c) = theta.sin_cos();
+        self.energy_sc(s, c)
+    }
+
+    /// [`Potential::energy`] from sin θ and cos θ.
+    pub fn energy_sc(&self, s: f64, c: f64) -> f64 {
         let (n, q) = self.nq(s, c);
         let km = n / q;
         let [bm, bd, bt] = self.kappa_bar;
@@ -128,6 +134,12 @@ impl Potential {
     #[inline]
     pub fn eval(&self, theta: f64) -> Eval {
         let (s, c) = theta.sin_cos();
+        self.eval_sc(s, c)
+    }
+
+    /// [`Potential::eval`] from sin θ and cos θ.
+    #[inline]
+    pub fn eval_sc(&self, s: f64, c: f64) -> Eval {
         let [_, kd, kt] = self.kappa_bar;
         let (n, q) = self.nq(s, c);
         let dn = -self.a * kd * s + self.b * kt * c;

@@ -126,10 +126,15 @@ impl Trig {
         let d2g = -self.p * c + self.r * sn - 4.0 * self.s * sn * c;
         (g, dg, d2g)
     }
-    /// Newton polish of a root of G; returns the polished angle.
-    fn polish(&self, mut th: f64) -> f64 {
+    /// Newton polish of a root of G; returns the polished angle and |G| before the last
+    /// (sub-ulp) step.
+    fn polish(&self, mut th: f64) -> (f64, f64) {
+        let mut res = f64::INFINITY;
         for _ in 0..6 {
-            let (g, dg, _) = self.g_dg_d2g(th);
+            let (sn, c) = th.sin_cos();
+            let g = self.p * c - self.r * sn + self.s * sn * c;
+            let dg = -self.p * sn - self.r * c + self.s * (c * c - sn * sn);
+            res = g.abs();
             if dg == 0.0 {
                 break;
             }
@@ -138,11 +143,11 @@ impl Trig {
                 break;
             }
             th -= step;
-            if step.abs() < 1e-15 {
+            if step.abs() < 1e-14 {
                 break;
             }
         }
-        th
+        (th, res)
     }
     /// Root of G in [lo, hi] where G changes sign: Newton safeguarded by bisection.
     fn bracketed(&self, mut lo: f64, mut hi: f64) -> f64 {
@@ -243,17 +248,30 @@ pub fn roots_of_g(pot: &Potential) -> Option<([f64; 4], usize)> {
         s: pot.s / m,
     };
     // Eight samples; pick the rotation with the largest |G(θ0 + π)|.
+    const H: f64 = std::f64::consts::FRAC_1_SQRT_2;
+    const SC8: [(f64, f64); 8] = [
+        (0.0, 1.0),
+        (H, H),
+        (1.0, 0.0),
+        (H, -H),
+        (0.0, -1.0),
+        (-H, -H),
+        (-1.0, 0.0),
+        (-H, H),
+    ];
     let mut samples = [0.0; 8];
     let mut best = 0;
     for k in 0..8 {
-        samples[k] = t.g(k as f64 * FRAC_PI_4);
+        let (sn, c) = SC8[k];
+        samples[k] = t.p * c - t.r * sn + t.s * sn * c;
         if samples[k].abs() > samples[best].abs() {
             best = k;
         }
     }
     let theta0 = best as f64 * FRAC_PI_4 - PI;
-    let (s0, c0) = theta0.sin_cos();
-    let (s20, c20) = (2.0 * theta0).sin_cos();
+    // θ0 = best·π/4 − π: sin/cos from the table (shift by π flips both signs).
+    let (s0, c0) = (-SC8[best].0, -SC8[best].1);
+    let (s20, c20) = SC8[(2 * best) % 8];
     // G(θ0 + φ) = c1 cos φ + d1 sin φ + c2 cos 2φ + d2 sin 2φ.
     let (a1, b1, b2) = (t.p, -t.r, 0.5 * t.s);
     let c1 = a1 * c0 + b1 * s0;
@@ -277,8 +295,8 @@ pub fn roots_of_g(pot: &Potential) -> Option<([f64; 4], usize)> {
         }
         let th = theta0 + 2.0 * z.re.atan();
         if z.im.abs() <= 1e-7 * (1.0 + z.re.abs()) {
-            let pol = t.polish(th);
-            if t.g(pol).abs() <= 1e-12 {
+            let (pol, res) = t.polish(th);
+            if res <= 1e-12 {
                 set.insert(pol);
                 continue;
             }
@@ -288,9 +306,9 @@ pub fn roots_of_g(pot: &Potential) -> Option<([f64; 4], usize)> {
             n_near += 1;
         }
     }
-    let expect_four = pot.root_discriminant() < 0.0;
-    // Recovery 1: near-double pairs returned as complex.
-    if (expect_four && set.len < 4) || (set.len % 2 == 1) {
+    // Recovery 1: near-double pairs returned as complex (the exact root count is needed
+    // only when such a candidate exists).
+    if n_near > 0 && set.len < 4 && (set.len % 2 == 1 || pot.root_discriminant() < 0.0) {
         for &th in &near_real[..n_near] {
             let ext = t.extremum(th);
             let ge = t.g(ext);
@@ -337,20 +355,22 @@ pub fn roots_of_g(pot: &Potential) -> Option<([f64; 4], usize)> {
 /// The equilibrium record at a root θ of G.
 pub fn equilibrium_at(cone: &Cone, pot: &Potential, theta: f64) -> Equilibrium {
     let theta = wrap_tau(theta);
-    let ev = pot.eval(theta);
+    let (s, c) = theta.sin_cos();
+    let ev = pot.eval_sc(s, c);
     let kappa_m = ev.n / ev.q;
-    let (_, dg) = pot.g_dg(theta);
+    let (_, dg) = pot.g_dg_sc(s, c);
     // At a root, U'' = −N G'/(2Q²).
     let d2u = -ev.n * dg / (2.0 * ev.q * ev.q);
-    let (k, phi) = cone.cylinder(kappa_m, theta);
+    let k_voigt = cone.voigt_at_sc(kappa_m, s, c);
+    let (k, phi) = Cone::cylinder_of_voigt(k_voigt);
     Equilibrium {
         theta,
         kappa_m,
         k,
         phi,
-        energy: pot.energy(theta),
+        energy: pot.energy_sc(s, c),
         stable: d2u > 0.0,
-        k_voigt: cone.voigt_at(kappa_m, theta),
+        k_voigt,
         d2u,
     }
 }

@@ -160,6 +160,11 @@ pub fn solve_quartic(e: [f64; 5]) -> [Complex; 4] {
     };
     let mut roots = ys.map(|y| y.sub(Complex::new(sh, 0.0)));
     for z in roots.iter_mut() {
+        // Only nearly real roots matter to the caller; it polishes them again on the
+        // trigonometric form.
+        if z.im.abs() > 1e-2 * (1.0 + z.re.abs()) {
+            continue;
+        }
         for _ in 0..2 {
             let (f, df) = eval_monic(a, *z);
             if df.norm() == 0.0 {

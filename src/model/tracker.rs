@@ -25,9 +25,11 @@ pub const MAX_CONTINUATION_RAD: f64 = 0.05;
 /// Fold localisation: the smallest sub-step, as a fraction of one step.
 pub const FOLD_RESOLUTION: f64 = 1e-9;
 /// A descent that lands closer than this to where it started has found the tracked minimum
-/// itself (continuation gave up a hair before the fold, where the minimum and the maximum
-/// are ~√FOLD_RESOLUTION apart): it is continuation, not a snap-through.
-pub const MIN_SNAP_RAD: f64 = 1e-5;
+/// itself: continuation can give up a hair before the fold (within [`FOLD_RESOLUTION`] of a
+/// step), where the minimum still exists ~√(FOLD_RESOLUTION·step) from its partner maximum.
+/// That is continuation, not a snap-through. Real snaps are far larger (1.8 rad at 700 V for
+/// the paper's shell; still 0.06 rad 0.8 V below V̄**, shrinking like √(V̄** − V̄)).
+pub const MIN_SNAP_RAD: f64 = 1e-4;
 
 /// A snap-through found during a step.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -52,7 +54,7 @@ impl Snap {
 pub struct StepOutcome {
     /// θ after the step, unwrapped.
     pub theta_unwrapped: f64,
-    /// The first snap of the step, if any.
+    /// The largest snap of the step, if any.
     pub snap: Option<Snap>,
     /// Number of snaps in the step (more than one only for very coarse steps).
     pub snap_count: u32,
@@ -203,7 +205,9 @@ impl QuasiStaticTracker {
                     theta_after: landed,
                 };
                 count += 1;
-                first.get_or_insert(snap);
+                if first.is_none_or(|f| snap.dtheta().abs() > f.dtheta().abs()) {
+                    first = Some(snap);
+                }
             }
             theta = landed;
             done = s;

@@ -1,0 +1,26 @@
+//! Conversion of the validated `[shell]` and `[actuators]` tables into model parameters.
+
+use crate::model::{ActuatorParams, Material, ModelError, ShellParams};
+
+use super::Config;
+
+impl Config {
+    /// The shell of `[shell]` as model parameters (already validated; a model error here
+    /// names the parameter).
+    pub fn shell_params(&self) -> Result<ShellParams, ModelError> {
+        let s = &self.shell;
+        ShellParams::new(
+            Material::new(s.nu, s.beta, s.alpha)?,
+            s.bending_stiffness_nm3,
+            s.radius_m,
+            s.thickness_m,
+            s.plastic_curvature_per_m,
+        )
+    }
+
+    /// The actuators of `[actuators]` as model parameters.
+    pub fn actuator_params(&self) -> Result<ActuatorParams, ModelError> {
+        let a = &self.actuators;
+        ActuatorParams::new(a.chi1_per_v_m, a.chi2_per_v_m, a.directions_rad)
+    }
+}
