@@ -1,0 +1,88 @@
+//! The error type of the logging module: every variant names the file it concerns.
+
+use std::io;
+use std::path::PathBuf;
+
+/// A failure while creating, writing or reading an MCAP run log.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LogError {
+    /// The log file (or one of its parent directories) could not be created.
+    #[error("cannot create log file {}: {source}", path.display())]
+    Create {
+        /// The file that was to be created.
+        path: PathBuf,
+        /// The operating system's error.
+        source: io::Error,
+    },
+    /// The MCAP writer or reader reported an error.
+    #[error("MCAP error in {}: {source}", path.display())]
+    Mcap {
+        /// The MCAP file concerned.
+        path: PathBuf,
+        /// The mcap crate's error.
+        source: mcap::McapError,
+    },
+    /// Writing or flushing the underlying file failed.
+    #[error("I/O error on log file {}: {source}", path.display())]
+    Io {
+        /// The file concerned.
+        path: PathBuf,
+        /// The operating system's error.
+        source: io::Error,
+    },
+    /// A record could not be encoded as JSON.
+    #[error("cannot encode a {topic} message for {}: {source}", path.display())]
+    Encode {
+        /// The file being written.
+        path: PathBuf,
+        /// The topic of the record.
+        topic: &'static str,
+        /// serde_json's error.
+        source: serde_json::Error,
+    },
+    /// The writer thread could not be started.
+    #[error("cannot start the log writer thread for {}: {source}", path.display())]
+    Spawn {
+        /// The file being written.
+        path: PathBuf,
+        /// The operating system's error.
+        source: io::Error,
+    },
+    /// The writer thread panicked; the file may lack its summary section.
+    #[error("the log writer thread for {} panicked", path.display())]
+    WriterThreadPanicked {
+        /// The file being written.
+        path: PathBuf,
+    },
+    /// The writer thread has stopped (after a write failure); `finish` returns the cause.
+    #[error("the log writer for {} has stopped; finish() reports why", path.display())]
+    WriterStopped {
+        /// The file being written.
+        path: PathBuf,
+    },
+    /// The log file could not be opened or read.
+    #[error("cannot read log file {}: {source}", path.display())]
+    Read {
+        /// The file concerned.
+        path: PathBuf,
+        /// The operating system's error.
+        source: io::Error,
+    },
+    /// The file does not start like an MCAP file (bad magic or unreadable header).
+    #[error("{} is not an MCAP file: {source}", path.display())]
+    NotMcap {
+        /// The file concerned.
+        path: PathBuf,
+        /// The mcap crate's error.
+        source: mcap::McapError,
+    },
+    /// The options given to [`LogWriter::create`](super::LogWriter::create) are unusable.
+    #[error("invalid log options for {}: {reason}", path.display())]
+    InvalidOptions {
+        /// The file that was to be created.
+        path: PathBuf,
+        /// What is wrong.
+        reason: &'static str,
+    },
+}

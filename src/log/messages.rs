@@ -1,0 +1,290 @@
+//! The message types written to the MCAP topics (SPEC §7), one struct per topic.
+//!
+//! Field names are a stable interface: fields may be added, never renamed. Every type derives
+//! `Serialize + Deserialize + JsonSchema`; the JSON schema registered in the file is generated
+//! from the type itself. Non-finite floats are written as JSON `null` (serde_json's rule);
+//! the safety chain guarantees the output voltages are finite.
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use super::record::EventDetail;
+use crate::backend::ErrorKind;
+
+/// Topic names, one constant per channel of a run log.
+pub mod topics {
+    /// [`ActuationCommand`](super::ActuationCommand), one per tick.
+    pub const ACTUATION_COMMAND: &str = "/actuation/command";
+    /// [`DacWrite`](super::DacWrite), one per backend write.
+    pub const DAC_WRITE: &str = "/dac/write";
+    /// [`ShellState`](super::ShellState), the model's state (sim backend: every tick).
+    pub const SHELL_STATE: &str = "/shell/state";
+    /// [`ShellMeasured`](super::ShellMeasured), feedback received from `hil-sim`.
+    pub const SHELL_MEASURED: &str = "/shell/measured";
+    /// [`LoopTiming`](super::LoopTiming), one per tick.
+    pub const LOOP_TIMING: &str = "/loop/timing";
+    /// [`Event`](super::Event): start, arming, snaps, faults, ...
+    pub const EVENTS: &str = "/events";
+    /// [`LogLine`](super::LogLine): tracing messages.
+    pub const LOG: &str = "/log";
+    /// [`SceneUpdate`](crate::log::SceneUpdate): opt-in 3D mesh of the shell.
+    pub const SHELL_SCENE: &str = "/shell/scene";
+}
+
+/// A message type bound to one topic, with the schema name registered for it.
+pub trait TopicMessage: Serialize + JsonSchema {
+    /// The MCAP topic this type is written to.
+    const TOPIC: &'static str;
+    /// The MCAP schema name (encoding `jsonschema`).
+    const SCHEMA_NAME: &'static str;
+}
+
+/// `/actuation/command`: what the actuation chain computed this tick.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ActuationCommand {
+    /// Run time τ in seconds.
+    pub t_s: f64,
+    /// Waveform phase t = ω·τ + t0 in radians.
+    pub phase_rad: f64,
+    /// Configured amplitude V̄ in volts.
+    pub amplitude_v: f64,
+    /// Ramp envelope in [0, 1].
+    pub envelope: f64,
+    /// Commanded voltages before the safety chain, volts.
+    pub raw_v: [f64; 3],
+    /// Voltages sent to the backend after guard, clamp and slew limit, volts.
+    pub out_v: [f64; 3],
+    /// Per channel: the clamp was active this tick.
+    pub clamped: [bool; 3],
+    /// Per channel: the slew-rate limit was active this tick.
+    pub slew_limited: [bool; 3],
+}
+
+/// Which D/A backend performed a write.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum BackendName {
+    /// The in-process simulated backend.
+    Sim,
+    /// SocketCAN (CANopen CiA 401).
+    Can,
+    /// CANopen frames through a serial-line CAN adapter.
+    Slcan,
+    /// The binary serial D/A bridge protocol.
+    Serial,
+}
+
+/// Outcome of one backend write.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum WriteResult {
+    /// Written and (where the protocol has one) acknowledged.
+    Ok,
+    /// The device did not answer in time.
+    Timeout,
+    /// The link is gone.
+    Disconnected,
+    /// The CAN controller is bus-off.
+    BusOff,
+    /// The peer violated the protocol.
+    Protocol,
+    /// Any other failure.
+    Other,
+    /// Not armed: the backend wrote 0 V instead of the command.
+    Disarmed,
+}
+
+impl From<ErrorKind> for WriteResult {
+    fn from(kind: ErrorKind) -> Self {
+        match kind {
+            ErrorKind::Timeout => WriteResult::Timeout,
+            ErrorKind::Disconnected => WriteResult::Disconnected,
+            ErrorKind::BusOff => WriteResult::BusOff,
+            ErrorKind::Protocol => WriteResult::Protocol,
+            ErrorKind::Other => WriteResult::Other,
+        }
+    }
+}
+
+/// `/dac/write`: one write to the D/A backend.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct DacWrite {
+    /// Run time τ in seconds.
+    pub t_s: f64,
+    /// The backend written to.
+    pub backend: BackendName,
+    /// The backend's sequence number of this write.
+    pub sequence: u64,
+    /// DAC codes per channel.
+    pub codes: [i32; 3],
+    /// High voltages the codes stand for, volts (after quantisation).
+    pub volts: [f64; 3],
+    /// Outcome of the write.
+    pub result: WriteResult,
+}
+
+/// `/shell/state`: the uniform-curvature model's state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ShellState {
+    /// Run time τ in seconds.
+    pub t_s: f64,
+    /// Cone parameter θ wrapped into [0, 2π), radians.
+    pub theta_rad: f64,
+    /// θ unwrapped (continuous over the run), radians.
+    pub theta_unwrapped_rad: f64,
+    /// Axis of maximal curvature φ, radians.
+    pub phi_rad: f64,
+    /// Curvature magnitude k, 1/m.
+    pub k_per_m: f64,
+    /// Mean curvature coordinate κm.
+    pub kappa_m: f64,
+    /// Inelastic curvature k̄ in Voigt form (k11, k22, 2k12), 1/m.
+    pub kbar_voigt: [f64; 3],
+    /// Energy U = ½‖κ − κ̄‖².
+    pub energy: f64,
+    /// Displacement of the peripheral point A, metres.
+    pub w_a_m: f64,
+    /// A snap-through happened this tick.
+    pub snap: bool,
+}
+
+/// `/shell/measured`: the state reported back by `hil-sim` (or a camera rig).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ShellMeasured {
+    /// Run time τ in seconds.
+    pub t_s: f64,
+    /// Measured θ, radians.
+    pub theta_rad: f64,
+    /// Measured axis φ, radians.
+    pub phi_rad: f64,
+    /// Measured displacement of point A, metres.
+    pub w_a_m: f64,
+}
+
+/// `/loop/timing`: timing of one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+pub struct LoopTiming {
+    /// Tick number n (deadline n = start + n·Δτ).
+    pub tick: u64,
+    /// Wake-up time minus deadline, nanoseconds (negative: early).
+    pub lateness_ns: i64,
+    /// Time spent in the tick's work, nanoseconds.
+    pub work_ns: u64,
+    /// Overruns counted so far in the run.
+    pub overruns: u64,
+}
+
+/// Kind of an [`Event`].
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, JsonSchema,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// The run started.
+    Start,
+    /// A hardware backend was armed.
+    Armed,
+    /// The soft start reached full amplitude.
+    RampInDone,
+    /// The soft stop began.
+    RampOutStart,
+    /// A snap-through (fold of the tracked branch).
+    Snap,
+    /// A channel was clamped.
+    Clamp,
+    /// A channel was slew-rate limited.
+    Slew,
+    /// A fault (non-finite command, backend error).
+    Fault,
+    /// The run stopped.
+    Stop,
+    /// The safe state was applied (`hil-sim`, backend).
+    SafeState,
+    /// Records were dropped because the log queue was full.
+    DroppedRecords,
+    /// What the real-time setup obtained (SCHED_FIFO, mlockall, ...).
+    Realtime,
+    /// Anything else worth a line in the timeline.
+    Info,
+}
+
+impl EventKind {
+    /// The stable snake_case name, as serialized.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EventKind::Start => "start",
+            EventKind::Armed => "armed",
+            EventKind::RampInDone => "ramp_in_done",
+            EventKind::RampOutStart => "ramp_out_start",
+            EventKind::Snap => "snap",
+            EventKind::Clamp => "clamp",
+            EventKind::Slew => "slew",
+            EventKind::Fault => "fault",
+            EventKind::Stop => "stop",
+            EventKind::SafeState => "safe_state",
+            EventKind::DroppedRecords => "dropped_records",
+            EventKind::Realtime => "realtime",
+            EventKind::Info => "info",
+        }
+    }
+}
+
+impl std::fmt::Display for EventKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// `/events`: one entry of the run's timeline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Event {
+    /// Run time τ in seconds.
+    pub t_s: f64,
+    /// What happened.
+    pub kind: EventKind,
+    /// Human-readable detail, `key=value` pairs for structured events (formatted by the
+    /// writer thread from [`EventDetail`]).
+    pub detail: String,
+    /// The structured detail the text was formatted from, when there is one (absent for
+    /// free text).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub data: Option<EventDetail>,
+}
+
+/// `/log`: one tracing event.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct LogLine {
+    /// Run time τ in seconds (see [`McapTracingLayer`](crate::log::McapTracingLayer)).
+    pub t_s: f64,
+    /// `ERROR`, `WARN`, `INFO`, `DEBUG` or `TRACE`.
+    pub level: String,
+    /// The tracing target (usually the module path).
+    pub target: String,
+    /// The message, followed by any other fields as `key=value`.
+    pub message: String,
+}
+
+macro_rules! topic_message {
+    ($ty:ty, $topic:expr, $schema:expr) => {
+        impl TopicMessage for $ty {
+            const TOPIC: &'static str = $topic;
+            const SCHEMA_NAME: &'static str = $schema;
+        }
+    };
+}
+
+topic_message!(
+    ActuationCommand,
+    topics::ACTUATION_COMMAND,
+    "precess.ActuationCommand"
+);
+topic_message!(DacWrite, topics::DAC_WRITE, "precess.DacWrite");
+topic_message!(ShellState, topics::SHELL_STATE, "precess.ShellState");
+topic_message!(
+    ShellMeasured,
+    topics::SHELL_MEASURED,
+    "precess.ShellMeasured"
+);
+topic_message!(LoopTiming, topics::LOOP_TIMING, "precess.LoopTiming");
+topic_message!(Event, topics::EVENTS, "precess.Event");
+topic_message!(LogLine, topics::LOG, "precess.LogLine");

@@ -1,0 +1,494 @@
+//! `precess log summary FILE`: what a run did, read back from its MCAP log.
+//!
+//! The file is read with the streaming record reader, front to back, so a log whose process
+//! was killed (no summary section, no footer, maybe a half-written chunk) is summarised up to
+//! its last complete chunk and flagged `truncated` instead of failing.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::fs::File;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use hdrhistogram::Histogram;
+use mcap::records::Record as McapRecord;
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use serde::{Deserialize, Serialize};
+
+use super::error::LogError;
+use super::messages::topics;
+use super::writer::CONFIG_METADATA_NAME;
+
+/// Three percentiles and the maximum of a distribution, in microseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PercentilesUs {
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// 99.9th percentile.
+    pub p999: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+/// A fault event of the run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FaultEntry {
+    /// Run time of the fault, seconds.
+    pub t_s: f64,
+    /// The event's detail text.
+    pub detail: String,
+}
+
+/// What a run did, from its log. Serializes to JSON; [`Display`](fmt::Display) gives the
+/// human-readable report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunSummary {
+    /// The file summarised.
+    pub path: PathBuf,
+    /// The file ended early (killed process, disk full, damage): everything up to the last
+    /// readable record is counted.
+    pub truncated: bool,
+    /// Why reading stopped early, when `truncated`.
+    pub read_error: Option<String>,
+    /// The validated configuration from the `config` metadata record (its `json` key when
+    /// present, otherwise the record's keys as strings).
+    pub config: Option<serde_json::Value>,
+    /// `backend.kind` from the configuration.
+    pub backend: Option<String>,
+    /// `waveform.rate_rad_per_s` from the configuration.
+    pub rate_rad_per_s: Option<f64>,
+    /// `waveform.amplitude_v` from the configuration.
+    pub amplitude_v: Option<f64>,
+    /// `loop.rate_hz` from the configuration.
+    pub loop_rate_hz: Option<f64>,
+    /// Messages per topic.
+    pub message_counts: BTreeMap<String, u64>,
+    /// Messages in all.
+    pub messages: u64,
+    /// Smallest log time, ns.
+    pub first_log_time_ns: Option<u64>,
+    /// Largest log time, ns.
+    pub last_log_time_ns: Option<u64>,
+    /// Last minus first log time, seconds.
+    pub duration_s: f64,
+    /// Ticks: `/loop/timing` messages, or `/actuation/command` messages if there are none.
+    pub ticks: u64,
+    /// Tick lateness from `/loop/timing` (early wake-ups count as 0).
+    pub lateness_us: Option<PercentilesUs>,
+    /// Work time per tick from `/loop/timing`.
+    pub work_us: Option<PercentilesUs>,
+    /// Overruns (the largest `overruns` counter seen).
+    pub overruns: u64,
+    /// Ticks with the clamp active, per channel.
+    pub clamped_ticks: [u64; 3],
+    /// Ticks with the slew-rate limit active, per channel.
+    pub slew_limited_ticks: [u64; 3],
+    /// Snap-throughs: the larger of the `snap` events and the `/shell/state` ticks with
+    /// `snap = true` (a run may log either or both).
+    pub snaps: u64,
+    /// Events per kind.
+    pub events: BTreeMap<String, u64>,
+    /// Every fault event.
+    pub faults: Vec<FaultEntry>,
+    /// Records the writer dropped (the largest `dropped_records` count).
+    pub dropped_records: u64,
+    /// The last `/actuation/command` output voltages, volts: a clean run ends at 0 V.
+    pub last_out_v: Option<[f64; 3]>,
+    /// Run time of the last `/actuation/command`, seconds.
+    pub last_command_t_s: Option<f64>,
+    /// Messages on known topics whose JSON could not be decoded.
+    pub undecodable: u64,
+}
+
+/// Reads the log at `path` and summarises it. Fails only if the file cannot be read or is
+/// not an MCAP file at all; a truncated or damaged tail gives `truncated: true`.
+pub fn summarize(path: &Path) -> Result<RunSummary, LogError> {
+    let read_err = |source| LogError::Read {
+        path: path.to_owned(),
+        source,
+    };
+    let mut file = File::open(path).map_err(read_err)?;
+    let len = file.metadata().map_err(read_err)?.len();
+    // Bounds every buffered record (a damaged length must not allocate the moon) while still
+    // admitting any chunk of a file this size; chunk CRCs are checked before any of a chunk's
+    // messages is counted.
+    let limit = usize::try_from(len).unwrap_or(usize::MAX).max(256 << 20);
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_record_length_limit(limit)
+            .with_prevalidate_chunk_crcs(true),
+    );
+    let mut acc = Accumulator::default();
+    let mut seen_header = false;
+    let mut seen_footer = false;
+    let mut stream_error: Option<mcap::McapError> = None;
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(LinearReadEvent::ReadRequest(n)) => {
+                let read = file.read(reader.insert(n)).map_err(read_err)?;
+                reader.notify_read(read);
+            }
+            Ok(LinearReadEvent::Record { opcode, data }) => {
+                match mcap::parse_record(opcode, data) {
+                    Ok(McapRecord::Header(_)) => seen_header = true,
+                    Ok(McapRecord::Footer(_)) => seen_footer = true,
+                    Ok(rec) => acc.record(rec),
+                    Err(e) => {
+                        stream_error = Some(e);
+                        break;
+                    }
+                }
+            }
+            Err(e) => {
+                stream_error = Some(e);
+                break;
+            }
+        }
+    }
+    if !seen_header {
+        return Err(LogError::NotMcap {
+            path: path.to_owned(),
+            source: stream_error.unwrap_or(mcap::McapError::BadMagic),
+        });
+    }
+    let truncated = stream_error.is_some() || !seen_footer;
+    let read_error = match (&stream_error, seen_footer) {
+        (Some(e), _) => Some(e.to_string()),
+        (None, false) => Some("no footer".to_owned()),
+        (None, true) => None,
+    };
+    Ok(acc.into_summary(path.to_owned(), truncated, read_error))
+}
+
+#[derive(Deserialize)]
+struct TimingView {
+    lateness_ns: Option<i64>,
+    work_ns: Option<u64>,
+    overruns: Option<u64>,
+}
+
+#[derive(Deserialize)]
+struct CommandView {
+    t_s: Option<f64>,
+    out_v: Option<[Option<f64>; 3]>,
+    clamped: Option<[bool; 3]>,
+    slew_limited: Option<[bool; 3]>,
+}
+
+#[derive(Deserialize)]
+struct StateView {
+    snap: Option<bool>,
+}
+
+#[derive(Deserialize)]
+struct EventView {
+    t_s: Option<f64>,
+    kind: String,
+    detail: Option<String>,
+    data: Option<serde_json::Value>,
+}
+
+/// Running totals while the file streams by.
+struct Accumulator {
+    channels: BTreeMap<u16, String>,
+    config: Option<serde_json::Value>,
+    counts: BTreeMap<String, u64>,
+    first: Option<u64>,
+    last: Option<u64>,
+    lateness: Histogram<u64>,
+    work: Histogram<u64>,
+    overruns: u64,
+    clamped: [u64; 3],
+    slew: [u64; 3],
+    snap_events: u64,
+    snap_states: u64,
+    events: BTreeMap<String, u64>,
+    faults: Vec<FaultEntry>,
+    dropped: u64,
+    last_out_v: Option<[f64; 3]>,
+    last_command_t_s: Option<f64>,
+    undecodable: u64,
+}
+
+impl Default for Accumulator {
+    fn default() -> Self {
+        // Three significant figures, auto-resizing: cannot fail.
+        let histogram = || Histogram::new(3).expect("3 significant figures are valid");
+        Self {
+            channels: BTreeMap::new(),
+            config: None,
+            counts: BTreeMap::new(),
+            first: None,
+            last: None,
+            lateness: histogram(),
+            work: histogram(),
+            overruns: 0,
+            clamped: [0; 3],
+            slew: [0; 3],
+            snap_events: 0,
+            snap_states: 0,
+            events: BTreeMap::new(),
+            faults: Vec::new(),
+            dropped: 0,
+            last_out_v: None,
+            last_command_t_s: None,
+            undecodable: 0,
+        }
+    }
+}
+
+/// `n` from a `dropped_records` event: structured data first, then the `n=` text.
+fn dropped_count(ev: &EventView) -> Option<u64> {
+    ev.data
+        .as_ref()
+        .and_then(|d| d.pointer("/count/n"))
+        .and_then(serde_json::Value::as_u64)
+        .or_else(|| {
+            ev.detail
+                .as_deref()?
+                .split_whitespace()
+                .find_map(|kv| kv.strip_prefix("n="))?
+                .parse()
+                .ok()
+        })
+}
+
+fn percentiles(h: &Histogram<u64>) -> Option<PercentilesUs> {
+    if h.is_empty() {
+        return None;
+    }
+    let us = |ns: u64| ns as f64 / 1000.0;
+    Some(PercentilesUs {
+        p50: us(h.value_at_quantile(0.5)),
+        p99: us(h.value_at_quantile(0.99)),
+        p999: us(h.value_at_quantile(0.999)),
+        max: us(h.max()),
+    })
+}
+
+impl Accumulator {
+    fn record(&mut self, rec: McapRecord<'_>) {
+        match rec {
+            McapRecord::Channel(ch) => {
+                self.channels.insert(ch.id, ch.topic);
+            }
+            McapRecord::Metadata(m) if m.name == CONFIG_METADATA_NAME => {
+                let parsed = m
+                    .metadata
+                    .get("json")
+                    .and_then(|j| serde_json::from_str::<serde_json::Value>(j).ok());
+                self.config = parsed.or_else(|| {
+                    (!m.metadata.is_empty()).then(|| {
+                        serde_json::Value::Object(
+                            m.metadata
+                                .into_iter()
+                                .map(|(k, v)| (k, serde_json::Value::String(v)))
+                                .collect(),
+                        )
+                    })
+                });
+            }
+            McapRecord::Message { header, data } => {
+                let topic = match self.channels.get(&header.channel_id) {
+                    Some(t) => t.clone(),
+                    None => format!("<channel {}>", header.channel_id),
+                };
+                self.message(&topic, header.log_time, &data);
+                *self.counts.entry(topic).or_insert(0) += 1;
+            }
+            _ => {}
+        }
+    }
+
+    fn message(&mut self, topic: &str, log_time: u64, data: &[u8]) {
+        self.first = Some(self.first.map_or(log_time, |f| f.min(log_time)));
+        self.last = Some(self.last.map_or(log_time, |l| l.max(log_time)));
+        let ok = match topic {
+            topics::LOOP_TIMING => serde_json::from_slice::<TimingView>(data)
+                .map(|t| {
+                    if let Some(l) = t.lateness_ns {
+                        let _ = self.lateness.record(l.max(0).unsigned_abs());
+                    }
+                    if let Some(w) = t.work_ns {
+                        let _ = self.work.record(w);
+                    }
+                    self.overruns = self.overruns.max(t.overruns.unwrap_or(0));
+                })
+                .is_ok(),
+            topics::ACTUATION_COMMAND => serde_json::from_slice::<CommandView>(data)
+                .map(|c| {
+                    for i in 0..3 {
+                        self.clamped[i] += u64::from(c.clamped.is_some_and(|f| f[i]));
+                        self.slew[i] += u64::from(c.slew_limited.is_some_and(|f| f[i]));
+                    }
+                    if let Some(v) = c.out_v {
+                        self.last_out_v = Some(v.map(|x| x.unwrap_or(f64::NAN)));
+                    }
+                    self.last_command_t_s = c.t_s.or(self.last_command_t_s);
+                })
+                .is_ok(),
+            topics::SHELL_STATE => serde_json::from_slice::<StateView>(data)
+                .map(|s| self.snap_states += u64::from(s.snap == Some(true)))
+                .is_ok(),
+            topics::EVENTS => serde_json::from_slice::<EventView>(data)
+                .map(|ev| {
+                    match ev.kind.as_str() {
+                        "snap" => self.snap_events += 1,
+                        "fault" => self.faults.push(FaultEntry {
+                            t_s: ev.t_s.unwrap_or(f64::NAN),
+                            detail: ev.detail.clone().unwrap_or_default(),
+                        }),
+                        "dropped_records" => {
+                            self.dropped = self.dropped.max(dropped_count(&ev).unwrap_or(0));
+                        }
+                        _ => {}
+                    }
+                    *self.events.entry(ev.kind).or_insert(0) += 1;
+                })
+                .is_ok(),
+            _ => true,
+        };
+        self.undecodable += u64::from(!ok);
+    }
+
+    fn into_summary(
+        self,
+        path: PathBuf,
+        truncated: bool,
+        read_error: Option<String>,
+    ) -> RunSummary {
+        let pointer_f64 = |p: &str| self.config.as_ref()?.pointer(p)?.as_f64();
+        let backend = self
+            .config
+            .as_ref()
+            .and_then(|c| c.pointer("/backend/kind"))
+            .and_then(|k| k.as_str())
+            .map(str::to_owned);
+        let count = |t: &str| self.counts.get(t).copied().unwrap_or(0);
+        let ticks = match count(topics::LOOP_TIMING) {
+            0 => count(topics::ACTUATION_COMMAND),
+            n => n,
+        };
+        let duration_s = match (self.first, self.last) {
+            (Some(f), Some(l)) => (l - f) as f64 * 1e-9,
+            _ => 0.0,
+        };
+        RunSummary {
+            path,
+            truncated,
+            read_error,
+            backend,
+            rate_rad_per_s: pointer_f64("/waveform/rate_rad_per_s"),
+            amplitude_v: pointer_f64("/waveform/amplitude_v"),
+            loop_rate_hz: pointer_f64("/loop/rate_hz"),
+            messages: self.counts.values().sum(),
+            first_log_time_ns: self.first,
+            last_log_time_ns: self.last,
+            duration_s,
+            ticks,
+            lateness_us: percentiles(&self.lateness),
+            work_us: percentiles(&self.work),
+            overruns: self.overruns,
+            clamped_ticks: self.clamped,
+            slew_limited_ticks: self.slew,
+            snaps: self.snap_events.max(self.snap_states),
+            dropped_records: self.dropped,
+            last_out_v: self.last_out_v,
+            last_command_t_s: self.last_command_t_s,
+            undecodable: self.undecodable,
+            config: self.config,
+            message_counts: self.counts,
+            events: self.events,
+            faults: self.faults,
+        }
+    }
+}
+
+fn fmt_percentiles(
+    f: &mut fmt::Formatter<'_>,
+    name: &str,
+    p: &Option<PercentilesUs>,
+) -> fmt::Result {
+    match p {
+        Some(p) => writeln!(
+            f,
+            "{name:<12} p50 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1} µs",
+            p.p50, p.p99, p.p999, p.max
+        ),
+        None => writeln!(f, "{name:<12} (no /loop/timing)"),
+    }
+}
+
+impl fmt::Display for RunSummary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "run log      {}", self.path.display())?;
+        if self.truncated {
+            writeln!(
+                f,
+                "status       TRUNCATED (read up to the last complete chunk: {})",
+                self.read_error.as_deref().unwrap_or("unknown")
+            )?;
+        } else {
+            writeln!(f, "status       complete")?;
+        }
+        let opt = |v: Option<f64>, unit: &str| match v {
+            Some(v) => format!("{v} {unit}"),
+            None => "?".to_owned(),
+        };
+        writeln!(
+            f,
+            "config       backend {}, amplitude {}, rate {}, loop {}",
+            self.backend.as_deref().unwrap_or("?"),
+            opt(self.amplitude_v, "V"),
+            opt(self.rate_rad_per_s, "rad/s"),
+            opt(self.loop_rate_hz, "Hz"),
+        )?;
+        writeln!(
+            f,
+            "duration     {:.3} s, {} ticks, {} messages",
+            self.duration_s, self.ticks, self.messages
+        )?;
+        for (topic, n) in &self.message_counts {
+            writeln!(f, "  {topic:<22} {n}")?;
+        }
+        fmt_percentiles(f, "lateness", &self.lateness_us)?;
+        fmt_percentiles(f, "work", &self.work_us)?;
+        writeln!(f, "overruns     {}", self.overruns)?;
+        writeln!(
+            f,
+            "clamped      {:?} ticks per channel; slew-limited {:?}",
+            self.clamped_ticks, self.slew_limited_ticks
+        )?;
+        writeln!(f, "snaps        {}", self.snaps)?;
+        if !self.events.is_empty() {
+            let list: Vec<String> = self
+                .events
+                .iter()
+                .map(|(k, n)| format!("{k} {n}"))
+                .collect();
+            writeln!(f, "events       {}", list.join(", "))?;
+        }
+        if self.faults.is_empty() {
+            writeln!(f, "faults       none")?;
+        } else {
+            writeln!(f, "faults       {}", self.faults.len())?;
+            for fault in &self.faults {
+                writeln!(f, "  t = {:.6} s: {}", fault.t_s, fault.detail)?;
+            }
+        }
+        writeln!(f, "dropped      {} records", self.dropped_records)?;
+        if self.undecodable > 0 {
+            writeln!(f, "undecodable  {} messages", self.undecodable)?;
+        }
+        match (self.last_out_v, self.last_command_t_s) {
+            (Some([a, b, c]), t) => writeln!(
+                f,
+                "last output  [{a:.3}, {b:.3}, {c:.3}] V{}",
+                t.map(|t| format!(" at t = {t:.6} s")).unwrap_or_default()
+            ),
+            (None, _) => writeln!(f, "last output  (no /actuation/command)"),
+        }
+    }
+}
