@@ -267,6 +267,7 @@ fn every_topic_round_trips_through_streaming_and_indexed_readers() {
         "faults       71",
         "last output  [0.000, 0.000, 0.000] V",
         "dropped      0 records",
+        "... and 61 more",
     ] {
         assert!(text.contains(needle), "missing {needle:?} in\n{text}");
     }
@@ -293,9 +294,13 @@ fn copy_of_an_open_log_is_summarised_up_to_the_last_flush() {
         // Only explicit flushes during the test; small chunks so a partial chunk is on disk.
         flush_interval: Duration::from_secs(3600),
         chunk_size: 8 * 1024,
-        metadata: config_metadata(),
         ..LogOptions::default()
-    };
+    }
+    .with_config(
+        config_metadata()["toml"].clone(),
+        config_metadata()["json"].clone(),
+    );
+    assert_eq!(options.metadata, config_metadata());
     let (writer, tx) = LogWriter::create(&path, options).unwrap();
 
     // Straight after creation the header, channels and config are on disk.

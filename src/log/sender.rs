@@ -160,6 +160,12 @@ mod tests {
     }
 
     #[test]
+    fn sender_is_shareable_across_threads() {
+        fn check<T: Send + Sync + Clone + 'static>() {}
+        check::<LogSender>();
+    }
+
+    #[test]
     fn send_after_close_is_counted() {
         let shared = Arc::new(Shared::new(4));
         let sender = LogSender::new(shared.clone());

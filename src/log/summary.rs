@@ -421,6 +421,9 @@ fn fmt_percentiles(
     }
 }
 
+/// Faults listed one per line in the text report; the JSON has them all.
+const MAX_FAULT_LINES: usize = 10;
+
 impl fmt::Display for RunSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "run log      {}", self.path.display())?;
@@ -474,8 +477,15 @@ impl fmt::Display for RunSummary {
             writeln!(f, "faults       none")?;
         } else {
             writeln!(f, "faults       {}", self.faults.len())?;
-            for fault in &self.faults {
+            for fault in self.faults.iter().take(MAX_FAULT_LINES) {
                 writeln!(f, "  t = {:.6} s: {}", fault.t_s, fault.detail)?;
+            }
+            if self.faults.len() > MAX_FAULT_LINES {
+                writeln!(
+                    f,
+                    "  ... and {} more (see the JSON summary)",
+                    self.faults.len() - MAX_FAULT_LINES
+                )?;
             }
         }
         writeln!(f, "dropped      {} records", self.dropped_records)?;

@@ -54,6 +54,16 @@ impl Default for LogOptions {
     }
 }
 
+impl LogOptions {
+    /// Sets the `config` metadata record to the validated configuration as TOML (key `toml`)
+    /// and JSON (key `json`, which [`summarize`](super::summarize) reads back).
+    pub fn with_config(mut self, toml: impl Into<String>, json: impl Into<String>) -> Self {
+        self.metadata.insert("toml".to_owned(), toml.into());
+        self.metadata.insert("json".to_owned(), json.into());
+        self
+    }
+}
+
 /// What a finished log contains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub struct LogStats {
@@ -140,7 +150,8 @@ impl LogWriter {
 
     /// Waits until the writer thread has written everything queued before this call, closed
     /// the current chunk and flushed the file: a reader (or a kill) from now on sees all of
-    /// it. Blocks: not for the tick thread. Fails if the writer thread has stopped.
+    /// it. Blocks (until the queue has been emptied once): not for the tick thread. Fails if
+    /// the writer thread has stopped.
     pub fn flush(&self) -> Result<(), LogError> {
         let ticket = self.shared.flush_requested.fetch_add(1, Ordering::AcqRel) + 1;
         if let Some(t) = &self.thread {
