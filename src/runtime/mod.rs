@@ -3,6 +3,8 @@
 
 mod clock;
 mod error;
+mod schedule;
 
 pub use clock::{Clock, MonotonicClock, VirtualClock};
 pub use error::RuntimeError;
+pub use schedule::{OverrunPolicy, RatePeriod, TickDecision, TickSchedule, period_ns_for_rate};
