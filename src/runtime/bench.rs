@@ -7,6 +7,7 @@ use serde::Serialize;
 use super::{
     Clock, LatenessSummaryUs, MonotonicClock, OverrunPolicy, RealtimeOptions, RealtimeReport,
     RuntimeError, TickSchedule, TimingStats, WorkSummaryUs, apply, period_ns_for_rate,
+    release_cpu_dma_latency,
 };
 
 /// The result of [`bench_loop`]. Serialises to the SPEC §9 shape `{"rate_hz", "ticks",
@@ -43,6 +44,9 @@ pub struct BenchLoopReport {
 ///
 /// The run covers `round(seconds · effective rate)` deadlines; skipped ticks count towards
 /// the duration but not towards `ticks`. Blocks for about `seconds`.
+///
+/// A CPU DMA latency request in `opts` is released when the run ends (see
+/// [`release_cpu_dma_latency`]); `mlockall` stays in force.
 ///
 /// Errors: invalid rate or duration; the thread could not be spawned or panicked; the
 /// monotonic clock cannot be read. Real-time settings that are refused are reported in
@@ -83,14 +87,18 @@ pub fn bench_loop(
             Ok((stats.summary(), realtime))
         })
         .map_err(RuntimeError::Spawn)?;
-    let (summary, realtime) = handle.join().map_err(|payload| {
+    let joined = handle.join().map_err(|payload| {
         let message = payload
             .downcast_ref::<&str>()
             .map(|s| s.to_string())
             .or_else(|| payload.downcast_ref::<String>().cloned())
             .unwrap_or_else(|| "non-string panic payload".into());
         RuntimeError::TickThreadPanicked(message)
-    })??;
+    });
+    if opts.cpu_dma_latency_us.is_some() {
+        release_cpu_dma_latency();
+    }
+    let (summary, realtime) = joined??;
     Ok(BenchLoopReport {
         rate_hz,
         ticks: summary.ticks,

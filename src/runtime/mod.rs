@@ -9,7 +9,7 @@
 //! let mut clock = MonotonicClock::new().unwrap();
 //! let period_ns = 1_000_000; // 1 kHz
 //! let start_ns = clock.now_ns() + period_ns;
-//! let mut schedule = TickSchedule::new(start_ns, period_ns, OverrunPolicy::Skip);
+//! let mut schedule = TickSchedule::new(start_ns, period_ns, OverrunPolicy::Skip).unwrap();
 //! let mut stats = TimingStats::new();
 //! let mut now_ns = clock.now_ns();
 //! for _ in 0..1000 {
@@ -34,6 +34,6 @@ mod stats;
 pub use bench::{BenchLoopReport, bench_loop};
 pub use clock::{Clock, MonotonicClock, VirtualClock};
 pub use error::RuntimeError;
-pub use rt::{RealtimeOptions, RealtimeReport, RtOutcome, apply};
+pub use rt::{RealtimeOptions, RealtimeReport, RtOutcome, apply, release_cpu_dma_latency};
 pub use schedule::{OverrunPolicy, RatePeriod, TickDecision, TickSchedule, period_ns_for_rate};
 pub use stats::{LatenessSummaryUs, TimingStats, TimingSummary, WorkSummaryUs};

@@ -1,7 +1,11 @@
 //! Best-effort real-time setup of the tick thread: SCHED_FIFO, mlockall, timer slack, CPU
-//! pinning. Each is tried and its outcome recorded; none of them can fail the run.
+//! pinning, a CPU wake-up latency (PM QoS) request. Each is tried and its outcome recorded;
+//! none of them can fail the run.
 
 use std::fmt;
+use std::fs::File;
+use std::io::Write;
+use std::sync::Mutex;
 
 use nix::errno::Errno;
 use nix::sys::mman::{MlockAllFlags, mlockall};
@@ -22,6 +26,11 @@ pub struct RealtimeOptions {
     pub timer_slack_ns: Option<u64>,
     /// Pin the calling thread to this CPU (`sched_setaffinity`).
     pub cpu: Option<usize>,
+    /// Ask the kernel (PM QoS, `/dev/cpu_dma_latency`) to keep every CPU's wake-up latency
+    /// at most this many µs, i.e. to avoid deep idle states; 0 is the strictest. Process
+    /// wide; held until [`release_cpu_dma_latency`] or process exit. `cyclictest` does the
+    /// same by default: on this VM it halves p50 lateness and cuts p99 several-fold.
+    pub cpu_dma_latency_us: Option<u32>,
 }
 
 impl RealtimeOptions {
@@ -31,13 +40,14 @@ impl RealtimeOptions {
     }
 
     /// What the tick thread asks for by default: `SCHED_FIFO` 80, `mlockall`, 1 ns timer
-    /// slack, no pinning.
+    /// slack, no pinning, CPU wake-up latency 0 µs (as `cyclictest -m -p 80` does).
     pub fn best_effort() -> Self {
         Self {
             sched_fifo_priority: Some(80),
             lock_memory: true,
             timer_slack_ns: Some(1),
             cpu: None,
+            cpu_dma_latency_us: Some(0),
         }
     }
 }
@@ -94,6 +104,8 @@ pub struct RealtimeReport {
     pub timer_slack: RtOutcome,
     /// `sched_setaffinity` to `requested.cpu`.
     pub cpu_affinity: RtOutcome,
+    /// The PM QoS request `requested.cpu_dma_latency_us` on `/dev/cpu_dma_latency`.
+    pub cpu_dma_latency: RtOutcome,
 }
 
 impl RealtimeReport {
@@ -104,6 +116,7 @@ impl RealtimeReport {
             &self.lock_memory,
             &self.timer_slack,
             &self.cpu_affinity,
+            &self.cpu_dma_latency,
         ]
         .iter()
         .all(|outcome| !matches!(outcome, RtOutcome::Failed(_)))
@@ -122,8 +135,12 @@ impl fmt::Display for RealtimeReport {
             None => write!(f, "; timer slack: {}", self.timer_slack)?,
         }
         match self.requested.cpu {
-            Some(cpu) => write!(f, "; pinned to CPU {cpu}: {}", self.cpu_affinity),
-            None => write!(f, "; CPU pinning: {}", self.cpu_affinity),
+            Some(cpu) => write!(f, "; pinned to CPU {cpu}: {}", self.cpu_affinity)?,
+            None => write!(f, "; CPU pinning: {}", self.cpu_affinity)?,
+        }
+        match self.requested.cpu_dma_latency_us {
+            Some(us) => write!(f, "; CPU DMA latency {us} µs: {}", self.cpu_dma_latency),
+            None => write!(f, "; CPU DMA latency: {}", self.cpu_dma_latency),
         }
     }
 }
@@ -131,8 +148,8 @@ impl fmt::Display for RealtimeReport {
 /// Tries every requested setting and reports each outcome; never fails.
 ///
 /// Scheduling policy, timer slack and affinity apply to the *calling thread*: call this on
-/// the tick thread itself, before allocating what the loop uses. `mlockall` applies to the
-/// whole process and stays in force after the thread ends.
+/// the tick thread itself, before allocating what the loop uses. `mlockall` and the CPU DMA
+/// latency request apply to the whole process and stay in force after the thread ends.
 pub fn apply(opts: &RealtimeOptions) -> RealtimeReport {
     RealtimeReport {
         requested: *opts,
@@ -150,7 +167,44 @@ pub fn apply(opts: &RealtimeOptions) -> RealtimeReport {
             .timer_slack_ns
             .map_or(RtOutcome::NotRequested, set_slack),
         cpu_affinity: opts.cpu.map_or(RtOutcome::NotRequested, pin_to_cpu),
+        cpu_dma_latency: opts
+            .cpu_dma_latency_us
+            .map_or(RtOutcome::NotRequested, request_cpu_dma_latency),
     }
+}
+
+/// The open `/dev/cpu_dma_latency`: the kernel honours the request while it stays open.
+static CPU_DMA_LATENCY: Mutex<Option<File>> = Mutex::new(None);
+
+const CPU_DMA_LATENCY_PATH: &str = "/dev/cpu_dma_latency";
+
+fn request_cpu_dma_latency(latency_us: u32) -> RtOutcome {
+    let Ok(value) = i32::try_from(latency_us) else {
+        return RtOutcome::Failed(format!("CPU DMA latency {latency_us} µs out of range"));
+    };
+    let result = File::options()
+        .write(true)
+        .open(CPU_DMA_LATENCY_PATH)
+        .and_then(|mut file| {
+            // The device takes a native-endian 32-bit value in µs.
+            file.write_all(&value.to_ne_bytes())?;
+            Ok(file)
+        });
+    match result {
+        Ok(file) => {
+            // Replacing an earlier request closes it: the newest request wins.
+            let mut held = CPU_DMA_LATENCY.lock().unwrap_or_else(|e| e.into_inner());
+            *held = Some(file);
+            RtOutcome::Obtained
+        }
+        Err(e) => RtOutcome::Failed(format!("{CPU_DMA_LATENCY_PATH}: {e}")),
+    }
+}
+
+/// Drops the CPU DMA latency request made by [`apply`], if any (closes the device).
+pub fn release_cpu_dma_latency() {
+    let mut held = CPU_DMA_LATENCY.lock().unwrap_or_else(|e| e.into_inner());
+    *held = None;
 }
 
 fn set_sched_fifo(priority: i32) -> RtOutcome {
@@ -195,11 +249,12 @@ mod tests {
         assert_eq!(report.lock_memory, RtOutcome::NotRequested);
         assert_eq!(report.timer_slack, RtOutcome::NotRequested);
         assert_eq!(report.cpu_affinity, RtOutcome::NotRequested);
+        assert_eq!(report.cpu_dma_latency, RtOutcome::NotRequested);
         assert!(report.all_obtained());
         assert_eq!(
             report.to_string(),
             "SCHED_FIFO: not requested; mlockall: not requested; timer slack: not requested; \
-             CPU pinning: not requested"
+             CPU pinning: not requested; CPU DMA latency: not requested"
         );
     }
 
@@ -212,6 +267,7 @@ mod tests {
                 lock_memory: false,
                 timer_slack_ns: Some(1),
                 cpu: Some(100_000),
+                cpu_dma_latency_us: Some(u32::MAX),
             })
         })
         .join()
@@ -222,6 +278,7 @@ mod tests {
         );
         assert!(report.timer_slack.is_obtained());
         assert!(matches!(&report.cpu_affinity, RtOutcome::Failed(why) if why.contains("100000")));
+        assert!(matches!(&report.cpu_dma_latency, RtOutcome::Failed(why) if why.contains("range")));
         assert!(!report.all_obtained());
         let text = report.to_string();
         assert!(
@@ -246,6 +303,7 @@ mod tests {
             &report.lock_memory,
             &report.timer_slack,
             &report.cpu_affinity,
+            &report.cpu_dma_latency,
         ] {
             match outcome {
                 RtOutcome::Obtained => {}
@@ -254,6 +312,7 @@ mod tests {
             }
         }
         println!("best effort here: {report}");
+        release_cpu_dma_latency();
     }
 
     #[test]

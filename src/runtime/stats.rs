@@ -145,8 +145,10 @@ impl TimingStats {
 
     /// The percentiles and counters (allocation-free; call it off the tick path anyway).
     pub fn summary(&self) -> TimingSummary {
-        let lateness_at = |q| ns_to_us(self.lateness_ns.value_at_quantile(q));
-        let work_at = |q| ns_to_us(self.work_ns.value_at_quantile(q));
+        // Histogram values are the top of their bucket: never report above the exact max.
+        let max_lateness_ns = u64::try_from(self.max_lateness_ns).unwrap_or(0);
+        let lateness_at = |q| ns_to_us(self.lateness_ns.value_at_quantile(q).min(max_lateness_ns));
+        let work_at = |q| ns_to_us(self.work_ns.value_at_quantile(q).min(self.max_work_ns));
         let signed_us = |ns: Option<i64>| ns.map_or(0.0, |ns| ns as f64 / 1_000.0);
         TimingSummary {
             ticks: self.ticks,
@@ -195,6 +197,7 @@ mod tests {
         assert!(close(summary.lateness_us.p99, 990.0), "{summary:?}");
         assert!(close(summary.lateness_us.p999, 999.0), "{summary:?}");
         assert_eq!(summary.lateness_us.max, 1_000.0);
+        assert!(summary.lateness_us.p999 <= summary.lateness_us.max);
         assert_eq!(summary.lateness_min_us, 1.0);
         assert!(close(summary.work_us.p50, 5.0));
         assert_eq!(summary.work_us.max, 5.0);
@@ -223,6 +226,10 @@ mod tests {
         // Histogram percentiles are clamped near the 10 s bound.
         assert!(summary.lateness_us.p50 <= 10_010_000.0, "{summary:?}");
         assert!(summary.lateness_us.p50 >= 9_990_000.0, "{summary:?}");
+        // ... and never above the exact maximum.
+        let mut stats = TimingStats::new();
+        stats.record(37_123, 0);
+        assert_eq!(stats.summary().lateness_us.p50, 37.123);
     }
 
     #[test]
