@@ -36,4 +36,4 @@ pub use clock::{Clock, MonotonicClock, VirtualClock};
 pub use error::RuntimeError;
 pub use rt::{RealtimeOptions, RealtimeReport, RtOutcome, apply, release_cpu_dma_latency};
 pub use schedule::{OverrunPolicy, RatePeriod, TickDecision, TickSchedule, period_ns_for_rate};
-pub use stats::{LatenessSummaryUs, TimingStats, TimingSummary, WorkSummaryUs};
+pub use stats::{HISTOGRAM_MAX_NS, LatenessSummaryUs, TimingStats, TimingSummary, WorkSummaryUs};
