@@ -9,12 +9,19 @@ use precess::model::{Cone, Material, Potential, equilibria, equilibria_of};
 use proptest::prelude::*;
 
 fn cases() -> u32 {
-    std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(3000)
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3000)
 }
 
 /// (ν, β, α): admissible by eq:Dmatrix, from strongly anisotropic to nearly isotropic.
 fn material() -> impl Strategy<Value = (f64, f64, f64)> {
-    (0.05f64..=1.0, -0.95f64..0.95, prop_oneof![0.2f64..5.0, 0.9f64..1.1, Just(1.0)])
+    (
+        0.05f64..=1.0,
+        -0.95f64..0.95,
+        prop_oneof![0.2f64..5.0, 0.9f64..1.1, Just(1.0)],
+    )
         .prop_map(|(beta, nu_frac, alpha)| (nu_frac * beta.sqrt(), beta, alpha))
 }
 
@@ -22,8 +29,11 @@ fn material() -> impl Strategy<Value = (f64, f64, f64)> {
 fn kbar() -> impl Strategy<Value = [f64; 3]> {
     prop_oneof![
         prop::array::uniform3(-10.0f64..10.0),
-        (1.0f64..6.0, prop::array::uniform3(-0.5f64..0.5))
-            .prop_map(|(k, d)| [k + d[0], k + d[1], d[2]]),
+        (1.0f64..6.0, prop::array::uniform3(-0.5f64..0.5)).prop_map(|(k, d)| [
+            k + d[0],
+            k + d[1],
+            d[2]
+        ]),
     ]
 }
 

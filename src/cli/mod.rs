@@ -54,6 +54,23 @@ enum Command {
     /// Benchmarks: the model's speed against error, the loop's timing.
     #[command(subcommand)]
     Bench(uc::BenchCommand),
+    /// Reading run logs.
+    #[command(subcommand)]
+    Log(LogCommand),
+}
+
+#[derive(Subcommand, Debug)]
+enum LogCommand {
+    /// What a run did: config, duration, ticks, lateness percentiles, overruns, clamps,
+    /// snaps, faults, dropped log records, last output voltages. Works on files of killed
+    /// runs too (every complete chunk is read).
+    Summary {
+        /// The MCAP file.
+        file: std::path::PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// Parses the arguments, runs the command and returns the exit code.
@@ -69,6 +86,20 @@ pub fn main() -> i32 {
     let result = match cli.command {
         Command::Uc(c) => uc::run(c),
         Command::Bench(c) => uc::run_bench(c),
+        Command::Log(LogCommand::Summary { file, json }) => match precess::log::summarize(&file) {
+            Ok(s) => {
+                if json {
+                    println!(
+                        "{}",
+                        serde_json::to_string_pretty(&s).expect("serialisable")
+                    );
+                } else {
+                    print!("{s}");
+                }
+                Ok(())
+            }
+            Err(e) => Err(CliError::bad_input(e.to_string())),
+        },
     };
     match result {
         Ok(()) => 0,

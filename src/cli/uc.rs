@@ -66,6 +66,26 @@ pub enum BenchCommand {
     /// Speed against error of the model's solvers (work–precision table) and the tick-rate
     /// table (hold error and trajectory error).
     Model(BenchModelArgs),
+    /// Timing of an empty fixed-rate loop on this machine (real clock, best-effort real-time
+    /// settings): lateness percentiles and overruns.
+    Loop(BenchLoopArgs),
+}
+
+/// Arguments of `bench loop`.
+#[derive(Args, Debug)]
+pub struct BenchLoopArgs {
+    /// Tick rate, Hz.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    rate_hz: u32,
+    /// Duration, seconds.
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+    /// Do not request SCHED_FIFO, mlockall, timer slack or CPU DMA latency.
+    #[arg(long)]
+    no_realtime: bool,
+    /// Print JSON (SPEC §9 shape).
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `uc equilibria`.
@@ -134,8 +154,12 @@ pub fn run(cmd: UcCommand) -> CliResult {
 
 fn load_shell(path: &std::path::Path) -> Result<(ShellParams, ActuatorParams), CliError> {
     let cfg = Config::load_for_model(path).map_err(|e| CliError::bad_input(e.to_string()))?;
-    let shell = cfg.shell_params().map_err(|e| CliError::bad_input(format!("{}: {e}", path.display())))?;
-    let act = cfg.actuator_params().map_err(|e| CliError::bad_input(format!("{}: {e}", path.display())))?;
+    let shell = cfg
+        .shell_params()
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", path.display())))?;
+    let act = cfg
+        .actuator_params()
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", path.display())))?;
     if let Some(w) = shell.validity_warning() {
         eprintln!("warning: {w}");
     }
@@ -158,7 +182,10 @@ struct TrackJson {
 
 fn track(a: TrackArgs) -> CliResult {
     if !(a.amplitude.is_finite() && a.amplitude > 0.0) {
-        return Err(CliError::bad_input(format!("--amplitude {}: must be a finite voltage > 0", a.amplitude)));
+        return Err(CliError::bad_input(format!(
+            "--amplitude {}: must be a finite voltage > 0",
+            a.amplitude
+        )));
     }
     let (shell, act) = load_shell(&a.config)?;
     let ca = CardioidActuation::new(&shell, &act);
@@ -170,7 +197,7 @@ fn track(a: TrackArgs) -> CliResult {
         phi: Vec::with_capacity(steps + 1),
         snaps: Vec::new(),
     };
-    let mut push = |out: &mut TrackJson, t: f64, theta: f64, pot: &Potential| {
+    let push = |out: &mut TrackJson, t: f64, theta: f64, pot: &Potential| {
         let (_, phi) = ca.cone.cylinder(pot.kappa_m(theta), theta);
         // φ is an axis (mod π): unwrap it for a continuous curve.
         let phi = match out.phi.last() {
@@ -181,7 +208,12 @@ fn track(a: TrackArgs) -> CliResult {
         out.theta.push(theta);
         out.phi.push(phi);
     };
-    push(&mut out, 0.0, tr.theta_unwrapped(), &ca.potential(a.amplitude, 0.0));
+    push(
+        &mut out,
+        0.0,
+        tr.theta_unwrapped(),
+        &ca.potential(a.amplitude, 0.0),
+    );
     let dt = TAU / steps as f64;
     for i in 1..=steps {
         let t = TAU * i as f64 / steps as f64;
@@ -192,13 +224,26 @@ fn track(a: TrackArgs) -> CliResult {
                 dtheta: s.dtheta(),
             });
         }
-        push(&mut out, t, step.theta_unwrapped, &ca.potential(a.amplitude, t));
+        push(
+            &mut out,
+            t,
+            step.theta_unwrapped,
+            &ca.potential(a.amplitude, t),
+        );
     }
     if a.json {
         println!("{}", serde_json::to_string(&out).expect("serialisable"));
     } else {
         let rot = out.theta.last().unwrap() - out.theta[0];
-        println!("amplitude {} V, {} steps: θ {:.6} → {:.6} rad (rotation {:.6} rad), {} snap-through(s)", a.amplitude, steps, out.theta[0], out.theta.last().unwrap(), rot, out.snaps.len());
+        println!(
+            "amplitude {} V, {} steps: θ {:.6} → {:.6} rad (rotation {:.6} rad), {} snap-through(s)",
+            a.amplitude,
+            steps,
+            out.theta[0],
+            out.theta.last().unwrap(),
+            rot,
+            out.snaps.len()
+        );
         for s in &out.snaps {
             println!("  snap at t = {:.9} rad: Δθ = {:.6} rad", s.t, s.dtheta);
         }
@@ -208,7 +253,10 @@ fn track(a: TrackArgs) -> CliResult {
 
 fn threshold(a: ThresholdArgs) -> CliResult {
     if !(a.tolerance_v.is_finite() && a.tolerance_v > 0.0) {
-        return Err(CliError::bad_input(format!("--tolerance-v {}: must be > 0", a.tolerance_v)));
+        return Err(CliError::bad_input(format!(
+            "--tolerance-v {}: must be > 0",
+            a.tolerance_v
+        )));
     }
     let (shell, act) = load_shell(&a.config)?;
     let opts = ThresholdOptions {
@@ -220,12 +268,30 @@ fn threshold(a: ThresholdArgs) -> CliResult {
     if a.json {
         println!("{}", serde_json::to_string(&th).expect("serialisable"));
     } else {
-        let f = |v: Option<f64>| v.map(|x| format!("{x:.6} V")).unwrap_or_else(|| "not found".into());
-        println!("V* (tracking: branch from t = 0 completes the precession): {}", f(th.v_star));
-        println!("V** (root count: two equilibria at every phase):         {}", f(th.v_double_star));
-        println!("V** (tracking: no snap-through in the cycle):            {}", f(th.v_double_star_tracked));
-        println!("V** linearised, eq:thresholdUC:                            {:.6} V (V* ≈ V**/2 = {:.6} V)", th.v_double_star_linear, th.v_star_linear);
-        println!("rho* = {:.6e}, rho** = {:.6e} (eq:rhostar); bisection tolerance {} V, {} steps/cycle", th.rho_star, th.rho_double_star, th.tolerance_v, th.steps_per_cycle);
+        let f = |v: Option<f64>| {
+            v.map(|x| format!("{x:.6} V"))
+                .unwrap_or_else(|| "not found".into())
+        };
+        println!(
+            "V* (tracking: branch from t = 0 completes the precession): {}",
+            f(th.v_star)
+        );
+        println!(
+            "V** (root count: two equilibria at every phase):         {}",
+            f(th.v_double_star)
+        );
+        println!(
+            "V** (tracking: no snap-through in the cycle):            {}",
+            f(th.v_double_star_tracked)
+        );
+        println!(
+            "V** linearised, eq:thresholdUC:                            {:.6} V (V* ≈ V**/2 = {:.6} V)",
+            th.v_double_star_linear, th.v_star_linear
+        );
+        println!(
+            "rho* = {:.6e}, rho** = {:.6e} (eq:rhostar); bisection tolerance {} V, {} steps/cycle",
+            th.rho_star, th.rho_double_star, th.tolerance_v, th.steps_per_cycle
+        );
     }
     Ok(())
 }
@@ -267,6 +333,42 @@ fn equilibria(a: EquilibriaArgs) -> CliResult {
 /// Runs a `bench` command.
 pub fn run_bench(cmd: BenchCommand) -> CliResult {
     match cmd {
+        BenchCommand::Loop(a) => {
+            if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 86_400.0) {
+                return Err(CliError::bad_input(format!(
+                    "--seconds {}: must lie in (0, 86400]",
+                    a.seconds
+                )));
+            }
+            let opts = if a.no_realtime {
+                precess::runtime::RealtimeOptions::none()
+            } else {
+                precess::runtime::RealtimeOptions::best_effort()
+            };
+            if !a.json {
+                eprintln!("measuring {} s at {} Hz ...", a.seconds, a.rate_hz);
+            }
+            let r = precess::runtime::bench_loop(a.rate_hz, a.seconds, &opts)
+                .map_err(|e| CliError::failure(e.to_string()))?;
+            if a.json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&r).expect("serialisable")
+                );
+            } else {
+                println!(
+                    "{} Hz, {} ticks: lateness p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs; {} overruns",
+                    r.rate_hz,
+                    r.ticks,
+                    r.lateness_us.p50,
+                    r.lateness_us.p99,
+                    r.lateness_us.p999,
+                    r.lateness_us.max,
+                    r.overruns
+                );
+            }
+            Ok(())
+        }
         BenchCommand::Model(a) => {
             let r = precess::experiment::model_bench::run(a.inputs as usize);
             if a.json {

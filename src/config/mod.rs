@@ -491,7 +491,10 @@ impl Config {
         if model_only && !table.contains_key("waveform") {
             let mut w = Table::new();
             w.insert("amplitude_v".into(), Value::Float(1500.0));
-            w.insert("rate_rad_per_s".into(), Value::Float(std::f64::consts::PI / 30.0));
+            w.insert(
+                "rate_rad_per_s".into(),
+                Value::Float(std::f64::consts::PI / 30.0),
+            );
             table.insert("waveform".into(), Value::Table(w));
         }
         convert_angles(&mut table, &prov)?;

@@ -47,6 +47,8 @@ pub struct Equilibrium {
 }
 
 /// All equilibria of one target curvature.
+// Stored inline on purpose: the solver runs on the tick path and must not allocate.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Equilibria {
     /// U(θ) is constant: every θ is an equilibrium (perfect isotropy, or k̄ = 0 where every θ
@@ -239,7 +241,7 @@ impl Set {
 pub fn roots_of_g(pot: &Potential) -> Option<([f64; 4], usize)> {
     let m = pot.p.abs().max(pot.r.abs()).max(pot.s.abs());
     let scale = pot.g_scale();
-    if !(m > NEUTRAL_RELATIVE_TOLERANCE * scale) || m == 0.0 {
+    if m.is_nan() || m <= NEUTRAL_RELATIVE_TOLERANCE * scale || m == 0.0 {
         return None;
     }
     let t = Trig {

@@ -77,7 +77,7 @@ pub fn continue_branch(pot: &Potential, theta0: f64) -> Option<f64> {
         if e.du == 0.0 {
             return Some(th);
         }
-        if !(e.d2u > 0.0) {
+        if e.d2u.is_nan() || e.d2u <= 0.0 {
             return None;
         }
         let step = -e.du / e.d2u;
