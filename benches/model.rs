@@ -22,7 +22,9 @@ fn benches(c: &mut Criterion) {
         })
     });
     let rate = std::f64::consts::PI / 30.0;
-    let kbars: Vec<[f64; 3]> = (0..=60_000).map(|i| act.kbar(1500.0, rate * i as f64 / 1000.0)).collect();
+    let kbars: Vec<[f64; 3]> = (0..=60_000)
+        .map(|i| act.kbar(1500.0, rate * i as f64 / 1000.0))
+        .collect();
     c.bench_function("tracker step (1 kHz, pi/30, 1500 V)", |b| {
         let mut tr = QuasiStaticTracker::at_global_minimum(act.cone, kbars[0]);
         let mut i = 0;
