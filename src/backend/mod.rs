@@ -4,6 +4,11 @@
 //! Configuration is out of the trait's scope: a factory builds a backend from a validated
 //! config; the trait only does I/O.
 
+pub mod calibration;
+pub mod canopen;
+pub mod serial_frame;
+pub mod slcan;
+
 use std::fmt;
 
 /// What kind of failure a backend reports; the loop decides between retry and safe state on
