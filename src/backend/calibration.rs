@@ -157,7 +157,8 @@ impl ChannelCalibration {
 
     fn code_to_input_v(&self, code: i32) -> f64 {
         let (lo, _) = self.code_range();
-        self.dac_min_v + f64::from(code - lo) * self.step_input_v()
+        // In f64: `code` may be any i32 (code_to_volts is linear outside the range).
+        self.dac_min_v + (f64::from(code) - f64::from(lo)) * self.step_input_v()
     }
 
     fn code_to_hv(&self, code: i32) -> f64 {
@@ -437,6 +438,10 @@ mod tests {
         let r = cal.volts_to_code(ch, f64::NAN);
         assert_eq!((r.code, r.saturated, r.non_finite), (0, true, true));
         assert_eq!(cal.code_to_volts(ch, -32768), -2000.0);
+        // Far outside the range: linear, finite, no overflow.
+        assert!(cal.code_to_volts(ch, i32::MAX) > 1e7);
+        assert!(cal.code_to_volts(ch, i32::MIN) < -1e7);
+        assert!(!cal.code_in_range(ch, 32768));
     }
 
     #[test]
