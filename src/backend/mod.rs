@@ -75,6 +75,54 @@ impl BackendError {
     }
 }
 
+/// State of the simulated shell after a tick (plain data: no allocation).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ShellSample {
+    /// θ wrapped to [0, 2π), rad.
+    pub theta_rad: f64,
+    /// θ unwrapped, rad.
+    pub theta_unwrapped_rad: f64,
+    /// Axis of maximal curvature φ ∈ (−π/2, π/2], rad.
+    pub phi_rad: f64,
+    /// Curvature magnitude k, 1/m.
+    pub k_per_m: f64,
+    /// Axial cone coordinate κm.
+    pub kappa_m: f64,
+    /// Target curvature k̄ (Voigt), 1/m.
+    pub kbar_voigt: [f64; 3],
+    /// Energy U = ½‖κ − κ̄‖².
+    pub energy: f64,
+    /// Transverse displacement of point A, m.
+    pub w_a_m: f64,
+    /// A snap-through during this tick: (fraction of the tick at the fold, Δθ rad).
+    pub snap: Option<(f64, f64)>,
+}
+
+/// Feedback measured on the far side of a hardware link (`hil-sim`, a camera rig).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MeasuredSample {
+    /// θ, rad.
+    pub theta_rad: f64,
+    /// φ, rad.
+    pub phi_rad: f64,
+    /// w at point A, m.
+    pub w_a_m: f64,
+}
+
+/// What a backend knows about the shell after a write.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Telemetry {
+    /// Nothing.
+    #[default]
+    None,
+    /// The in-process model's state.
+    Simulated(ShellSample),
+    /// A new feedback sample from the far side.
+    Measured(MeasuredSample),
+}
+
+pub mod sim;
+
 /// The D/A role: every call is fallible, nothing panics.
 ///
 /// Contract: `write_volts` receives voltages that already passed the safety chain (finite,
@@ -87,6 +135,10 @@ pub trait DacBackend {
     fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError>;
     /// Drives all channels to 0 V.
     fn safe_state(&mut self) -> Result<(), BackendError>;
+    /// What the backend knows of the shell after the last write (default: nothing).
+    fn telemetry(&mut self) -> Telemetry {
+        Telemetry::None
+    }
 }
 
 impl<T: DacBackend + ?Sized> DacBackend for &mut T {
@@ -99,6 +151,9 @@ impl<T: DacBackend + ?Sized> DacBackend for &mut T {
     fn safe_state(&mut self) -> Result<(), BackendError> {
         (**self).safe_state()
     }
+    fn telemetry(&mut self) -> Telemetry {
+        (**self).telemetry()
+    }
 }
 
 impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
@@ -110,5 +165,8 @@ impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
     }
     fn safe_state(&mut self) -> Result<(), BackendError> {
         (**self).safe_state()
+    }
+    fn telemetry(&mut self) -> Telemetry {
+        (**self).telemetry()
     }
 }

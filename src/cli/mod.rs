@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 
+mod run;
 mod uc;
 
 /// Exit code for bad input (config, argument, file).
@@ -48,6 +49,11 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Run the control loop on CONFIG's backend, logging everything to MCAP.
+    ///
+    /// Real time by default (absolute deadlines, SCHED_FIFO/mlockall when permitted);
+    /// SIGINT/SIGTERM ramps down to 0 V and finishes the log (a second signal: 0 V at once).
+    Run(run::RunArgs),
     /// The uniform-curvature shell model: equilibria, tracking, thresholds.
     #[command(subcommand)]
     Uc(uc::UcCommand),
@@ -84,6 +90,7 @@ pub fn main() -> i32 {
         }
     };
     let result = match cli.command {
+        Command::Run(a) => run::run(a),
         Command::Uc(c) => uc::run(c),
         Command::Bench(c) => uc::run_bench(c),
         Command::Log(LogCommand::Summary { file, json }) => match precess::log::summarize(&file) {

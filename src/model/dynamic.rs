@@ -131,6 +131,28 @@ impl DynamicShell {
     pub fn new(shell: ShellParams, kbar_voigt: [f64; 3], damping_ratio: f64) -> Self {
         let cone = Cone::new(shell.material);
         let qs = QuasiStaticTracker::at_global_minimum(cone, kbar_voigt);
+        Self::from_tracker(shell, cone, qs, kbar_voigt, damping_ratio)
+    }
+
+    /// Starts at rest in the minimum nearest `theta_unwrapped`.
+    pub fn new_at(
+        shell: ShellParams,
+        kbar_voigt: [f64; 3],
+        damping_ratio: f64,
+        theta_unwrapped: f64,
+    ) -> Self {
+        let cone = Cone::new(shell.material);
+        let qs = QuasiStaticTracker::new(cone, kbar_voigt, theta_unwrapped);
+        Self::from_tracker(shell, cone, qs, kbar_voigt, damping_ratio)
+    }
+
+    fn from_tracker(
+        shell: ShellParams,
+        cone: Cone,
+        qs: QuasiStaticTracker,
+        kbar_voigt: [f64; 3],
+        damping_ratio: f64,
+    ) -> Self {
         let theta = qs.theta_unwrapped();
         let mut me = Self {
             cone,

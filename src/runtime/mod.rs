@@ -26,6 +26,7 @@
 
 mod bench;
 mod clock;
+pub mod control_loop;
 mod error;
 mod rt;
 mod schedule;

@@ -1,0 +1,323 @@
+//! `precess run CONFIG`: the real-time (or virtual-time) control loop.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use clap::Args;
+use precess::backend::DacBackend;
+use precess::backend::sim::{SimBackend, SimFidelity};
+use precess::config::{BackendKind, Config, Fidelity, Overrun};
+use precess::log::messages::EventKind;
+use precess::log::{EventDetail, LogOptions, LogWriter, McapTracingLayer, Record};
+use precess::runtime::control_loop::{
+    LoopExit, LoopReport, LoopSettings, Progress, StopSignal, run_loop,
+};
+use precess::runtime::{Clock, MonotonicClock, OverrunPolicy, RealtimeOptions, VirtualClock};
+
+use super::{CliError, CliResult};
+
+/// Arguments of `precess run`.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// TOML run configuration (e.g. config/sim.toml).
+    pub config: PathBuf,
+    /// Run as fast as the CPU allows on a virtual clock (bit-identical between runs);
+    /// log times are then ns since the start.
+    #[arg(long)]
+    pub virtual_time: bool,
+    /// Stop (soft, with the configured ramp out) after this many seconds of run time.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// MCAP log file (default: the config's `[log] path`).
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// Override the backend's device (serial path or CAN interface).
+    #[arg(long)]
+    pub port: Option<String>,
+    /// Allow a hardware backend to output anything but 0 V.
+    #[arg(long)]
+    pub arm: bool,
+    /// Do not request SCHED_FIFO / mlockall / timer slack (real-time runs).
+    #[arg(long)]
+    pub no_realtime: bool,
+}
+
+/// `{timestamp}` → UTC `YYYYMMDDTHHMMSSZ`.
+fn timestamp() -> String {
+    let secs = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil from days (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+fn spawn_signal_thread(stop: StopSignal) -> Result<(), CliError> {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| CliError::failure(format!("cannot start the signal runtime: {e}")))?;
+    // Register the handlers before the loop starts so that no signal is missed.
+    let (mut int, mut term) = rt
+        .block_on(async {
+            use tokio::signal::unix::{SignalKind, signal};
+            Ok::<_, std::io::Error>((
+                signal(SignalKind::interrupt())?,
+                signal(SignalKind::terminate())?,
+            ))
+        })
+        .map_err(|e| CliError::failure(format!("cannot install signal handlers: {e}")))?;
+    std::thread::Builder::new()
+        .name("signals".into())
+        .spawn(move || {
+            rt.block_on(async move {
+                loop {
+                    tokio::select! {
+                        _ = int.recv() => {}
+                        _ = term.recv() => {}
+                    }
+                    stop.raise();
+                    let n = stop.count();
+                    if n == 1 {
+                        eprintln!(
+                            "\nprecess: signal received: ramping down to 0 V (again: 0 V at once)"
+                        );
+                    } else {
+                        eprintln!("\nprecess: second signal: 0 V now");
+                    }
+                }
+            })
+        })
+        .map_err(|e| CliError::failure(format!("cannot start the signal thread: {e}")))?;
+    Ok(())
+}
+
+fn spawn_progress(progress: Progress, total_ticks: u64, rate_hz: f64) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(total_ticks);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {percent:>3}% t={msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let b = bar.clone();
+    std::thread::Builder::new()
+        .name("progress".into())
+        .spawn(move || {
+            while !b.is_finished() {
+                let tick = progress.tick();
+                b.set_position(tick);
+                b.set_message(format!(
+                    "{:.1} s  θ={:+.3} rad",
+                    tick as f64 / rate_hz,
+                    progress.theta()
+                ));
+                std::thread::sleep(Duration::from_millis(200));
+            }
+        })
+        .ok();
+    bar
+}
+
+/// Runs `precess run`.
+pub fn run(a: RunArgs) -> CliResult {
+    let cfg = Config::load(&a.config).map_err(|e| CliError::bad_input(e.to_string()))?;
+    if let Some(d) = a.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(CliError::bad_input(format!(
+            "--duration {d}: must be a finite number of seconds > 0"
+        )));
+    }
+    let shell = cfg
+        .shell_params()
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", a.config.display())))?;
+    let act = cfg
+        .actuator_params()
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", a.config.display())))?;
+    if let Some(w) = shell.validity_warning() {
+        eprintln!("warning: {w}");
+    }
+    let mut actuator = cfg
+        .actuator()
+        .map_err(|e| CliError::bad_input(e.to_string()))?;
+    let rate_hz = cfg.r#loop.rate_hz;
+    let mut backend: Box<dyn DacBackend> = match cfg.backend.kind {
+        BackendKind::Sim => {
+            let fidelity = match cfg.model.fidelity {
+                Fidelity::Dynamic => SimFidelity::Dynamic {
+                    damping_ratio: cfg.model.damping_ratio,
+                },
+                Fidelity::QuasiStatic | Fidelity::Analysis => SimFidelity::QuasiStatic,
+            };
+            Box::new(SimBackend::new(
+                shell,
+                &act,
+                fidelity,
+                f64::from(rate_hz),
+                0.0,
+            ))
+        }
+        other => {
+            return Err(CliError::failure(format!(
+                "backend `{}` is not available in this build yet (only `sim`); nothing was written",
+                other.as_str()
+            )));
+        }
+    };
+    if a.port.is_some() && cfg.backend.kind == BackendKind::Sim {
+        eprintln!("note: --port is ignored by the sim backend");
+    }
+    let _ = a.arm; // the sim backend needs no arming
+
+    let log_path = a
+        .log
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(cfg.log.path.replace("{timestamp}", &timestamp())));
+    let toml = cfg
+        .to_toml_string()
+        .map_err(|e| CliError::failure(e.to_string()))?;
+    let json = cfg
+        .to_json()
+        .map_err(|e| CliError::failure(e.to_string()))?;
+    let options = LogOptions::default().with_config(toml, json);
+    let (writer, sender) =
+        LogWriter::create(&log_path, options).map_err(|e| CliError::failure(e.to_string()))?;
+
+    let stop = StopSignal::new();
+    spawn_signal_thread(stop.clone())?;
+    let progress = Progress::new();
+    let total_ticks = (cfg.duration_s() * f64::from(rate_hz)).round() as u64;
+    let bar = spawn_progress(progress.clone(), total_ticks, f64::from(rate_hz));
+
+    let stop_at_tick = a.duration.map(|d| {
+        let ramp_out = (cfg.waveform.ramp_out_s * f64::from(rate_hz)).round() as u64;
+        ((d * f64::from(rate_hz)).round() as u64).saturating_sub(ramp_out)
+    });
+    let overrun = match cfg.r#loop.overrun {
+        Overrun::Skip => OverrunPolicy::Skip,
+        Overrun::CatchUp => OverrunPolicy::CatchUp,
+    };
+    let mut settings = LoopSettings {
+        rate_hz,
+        overrun,
+        stop_at_tick,
+        amplitude_v: cfg.waveform.amplitude_v,
+        epoch_offset_ns: None,
+        blocking_log: a.virtual_time,
+    };
+    let started = std::time::Instant::now();
+    let result = if a.virtual_time {
+        let mut clock = VirtualClock::new();
+        run_loop(
+            &mut clock,
+            backend.as_mut(),
+            &mut actuator,
+            Some(&sender),
+            &settings,
+            &stop,
+            &progress,
+        )
+    } else {
+        let mut clock = MonotonicClock::new().map_err(|e| CliError::failure(e.to_string()))?;
+        settings.epoch_offset_ns = Some(clock.unix_epoch_offset_ns());
+        let opts = if a.no_realtime {
+            RealtimeOptions::none()
+        } else {
+            RealtimeOptions::best_effort()
+        };
+        let rt = precess::runtime::apply(&opts);
+        let now = clock.now_ns();
+        sender.send(Record::event(
+            clock.to_unix_epoch_ns(now),
+            0.0,
+            EventKind::Realtime,
+            EventDetail::Text(rt.to_string()),
+        ));
+        let r = run_loop(
+            &mut clock,
+            backend.as_mut(),
+            &mut actuator,
+            Some(&sender),
+            &settings,
+            &stop,
+            &progress,
+        );
+        precess::runtime::release_cpu_dma_latency();
+        r
+    };
+    bar.finish_and_clear();
+    let report = result.map_err(|e| CliError::failure(e.to_string()))?;
+    let stats = writer
+        .finish()
+        .map_err(|e| CliError::failure(format!("log {}: {e}", log_path.display())))?;
+    print_report(
+        &report,
+        &log_path,
+        stats.records_written,
+        stats.records_dropped,
+        started.elapsed(),
+    );
+    match report.exit {
+        LoopExit::Completed | LoopExit::Stopped { .. } => Ok(()),
+        LoopExit::Fault {
+            error,
+            safe_state_ok,
+        } => Err(CliError::failure(format!(
+            "backend fault: {error}; safe state {}",
+            if safe_state_ok {
+                "reached (0 V)"
+            } else {
+                "NOT confirmed"
+            }
+        ))),
+    }
+}
+
+fn print_report(r: &LoopReport, log: &Path, written: u64, dropped: u64, wall: Duration) {
+    let how = match &r.exit {
+        LoopExit::Completed => "completed".to_owned(),
+        LoopExit::Stopped { signals } => format!("stopped by {signals} signal(s)"),
+        LoopExit::Fault { .. } => "FAULT".to_owned(),
+    };
+    let t = &r.timing;
+    eprintln!(
+        "run {how}: {} ticks in {:.3} s wall; lateness p50 {:.1} µs p99 {:.1} µs max {:.1} µs; {} overruns, {} skipped; \
+         {} snaps; clamped ticks {:?}; last output {:?} V; log {} ({} records, {} dropped)",
+        t.ticks,
+        wall.as_secs_f64(),
+        t.lateness_us.p50,
+        t.lateness_us.p99,
+        t.lateness_us.max,
+        t.overruns,
+        t.skipped,
+        r.snaps,
+        r.clamped_ticks,
+        r.last_out_v,
+        log.display(),
+        written,
+        dropped
+    );
+}
+
+/// A tracing subscriber: human output on stderr and a copy on `/log` (not installed yet
+/// for runs: the loop reports through events).
+#[allow(dead_code)]
+pub fn tracing_layer(sender: precess::log::LogSender) -> McapTracingLayer {
+    McapTracingLayer::new(sender)
+}
