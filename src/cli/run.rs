@@ -26,7 +26,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub virtual_time: bool,
     /// Stop (soft, with the configured ramp out) after this many seconds of run time.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// MCAP log file (default: the config's `[log] path`).
     #[arg(long)]

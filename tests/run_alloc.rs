@@ -1,0 +1,116 @@
+//! The tick path allocates nothing: a counting global allocator (counting only on the
+//! thread running the loop) shows the number of allocations of a run does not depend on its
+//! length — including ticks with snap-throughs, clamps and log records — so every
+//! allocation is set-up or tear-down.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use precess::actuation::{Actuator, Cardioid, Envelope, Limits, SafetyChain};
+use precess::backend::sim::{SimBackend, SimFidelity};
+use precess::log::{LogOptions, LogWriter};
+use precess::model::{ActuatorParams, ShellParams};
+use precess::runtime::OverrunPolicy;
+use precess::runtime::VirtualClock;
+use precess::runtime::control_loop::{LoopSettings, Progress, StopSignal, run_loop};
+
+struct Counting;
+static ALLOCS: AtomicU64 = AtomicU64::new(0);
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.with(|c| c.get()) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.with(|c| c.get()) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by `run_loop` for a run of `plateau_s` seconds at 1 kHz, with the
+/// amplitude between V̄* and V̄** (snaps) and limits that clamp channel peaks.
+fn allocations_for(plateau_s: f64, fidelity: SimFidelity) -> (u64, u64) {
+    let rate_hz = 1000.0;
+    let cardioid = Cardioid {
+        amplitude_v: 1000.0,
+        rate_rad_per_s: std::f64::consts::PI / 5.0,
+        phase0_rad: 0.0,
+    };
+    let envelope = Envelope::from_seconds(0.5, plateau_s, 0.5, rate_hz);
+    let chain = SafetyChain::new(Limits::new(-500.0, 950.0, 20_000.0).unwrap(), rate_hz).unwrap();
+    let mut actuator = Actuator::new(cardioid, envelope, chain);
+    let mut backend = SimBackend::new(
+        ShellParams::paper(),
+        &ActuatorParams::paper(),
+        fidelity,
+        rate_hz,
+        0.0,
+    );
+    let dir =
+        std::env::temp_dir().join(format!("precess-alloc-{}-{plateau_s}", std::process::id()));
+    let (writer, sender) = LogWriter::create(&dir.join("run.mcap"), LogOptions::default()).unwrap();
+    let settings = LoopSettings {
+        rate_hz: 1000,
+        overrun: OverrunPolicy::Skip,
+        stop_at_tick: None,
+        amplitude_v: 1000.0,
+        epoch_offset_ns: None,
+        blocking_log: false,
+    };
+    let (stop, progress) = (StopSignal::new(), Progress::new());
+    let mut clock = VirtualClock::new();
+    ALLOCS.store(0, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
+    let report = run_loop(
+        &mut clock,
+        &mut backend,
+        &mut actuator,
+        Some(&sender),
+        &settings,
+        &stop,
+        &progress,
+    )
+    .unwrap();
+    COUNTING.with(|c| c.set(false));
+    let n = ALLOCS.load(Ordering::SeqCst);
+    writer.finish().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(
+        report.clamped_ticks.iter().any(|&c| c > 0),
+        "the run should clamp"
+    );
+    (n, report.snaps)
+}
+
+#[test]
+fn tick_path_allocates_nothing() {
+    for fidelity in [
+        SimFidelity::QuasiStatic,
+        SimFidelity::Dynamic {
+            damping_ratio: 0.05,
+        },
+    ] {
+        let (short, _) = allocations_for(0.2, fidelity);
+        let (long, snaps) = allocations_for(12.0, fidelity);
+        assert!(snaps >= 2, "the long run must cross folds ({snaps} snaps)");
+        assert_eq!(
+            short, long,
+            "{fidelity:?}: allocations grow with the run length ({short} vs {long})"
+        );
+    }
+}

@@ -1,0 +1,246 @@
+//! The control loop in virtual time: 1e7 ticks without phase drift, bit-identical runs,
+//! the soft stop on a signal, and the fault path of a failing backend.
+
+use std::f64::consts::PI;
+
+use precess::actuation::{Actuator, Cardioid, Envelope, Limits, SafetyChain};
+use precess::backend::sim::{SimBackend, SimFidelity};
+use precess::backend::{BackendError, DacBackend, ErrorKind};
+use precess::model::piezo::cardioid_volts;
+use precess::model::{ActuatorParams, ShellParams};
+use precess::runtime::control_loop::{LoopExit, LoopSettings, Progress, StopSignal, run_loop};
+use precess::runtime::{OverrunPolicy, VirtualClock};
+
+fn settings(amplitude_v: f64) -> LoopSettings {
+    LoopSettings {
+        rate_hz: 1000,
+        overrun: OverrunPolicy::Skip,
+        stop_at_tick: None,
+        amplitude_v,
+        epoch_offset_ns: None,
+        blocking_log: false,
+    }
+}
+
+fn actuator(amplitude_v: f64, rate: f64, ramp_s: f64, plateau_s: f64) -> Actuator {
+    let cardioid = Cardioid {
+        amplitude_v,
+        rate_rad_per_s: rate,
+        phase0_rad: 0.0,
+    };
+    let envelope = Envelope::from_seconds(ramp_s, plateau_s, ramp_s, 1000.0);
+    Actuator::new(
+        cardioid,
+        envelope,
+        SafetyChain::new(Limits::default(), 1000.0).unwrap(),
+    )
+}
+
+/// Records every write.
+#[derive(Default)]
+struct Recorder {
+    writes: Vec<(u64, [f64; 3])>,
+    fail_at: Option<(u64, ErrorKind)>,
+    safe_states: u32,
+}
+
+impl DacBackend for Recorder {
+    fn name(&self) -> &'static str {
+        "recorder"
+    }
+    fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
+        if let Some((t, kind)) = self.fail_at
+            && tick >= t
+        {
+            return Err(BackendError::new(kind, "recorder", "injected"));
+        }
+        if self.writes.len() < 4_000_000 {
+            self.writes.push((tick, volts));
+        } else {
+            self.writes[3_999_999] = (tick, volts);
+        }
+        Ok(())
+    }
+    fn safe_state(&mut self) -> Result<(), BackendError> {
+        self.safe_states += 1;
+        Ok(())
+    }
+}
+
+/// 1e7 ticks: the last plateau tick's voltages equal the cardioid at the exact phase
+/// ω·n/f (n integer) to far below one tick's change — no accumulated phase.
+#[test]
+fn ten_million_ticks_without_phase_drift() {
+    let rate = PI / 30.0;
+    let plateau_s = 10_000.0; // 1e7 ticks at 1 kHz
+    let mut act = actuator(1500.0, rate, 0.0, plateau_s);
+    let mut rec = Recorder::default();
+    let mut clock = VirtualClock::new();
+    let report = run_loop(
+        &mut clock,
+        &mut rec,
+        &mut act,
+        None,
+        &settings(1500.0),
+        &StopSignal::new(),
+        &Progress::new(),
+    )
+    .unwrap();
+    assert!(matches!(report.exit, LoopExit::Completed));
+    assert!(report.last_tick >= 10_000_000, "{}", report.last_tick);
+    let one_tick_v = 1500.0 / 2.0 * rate / 1000.0;
+    let (tick, volts) = rec
+        .writes
+        .iter()
+        .rev()
+        .find(|(t, _)| *t < 10_000_000 - 1)
+        .copied()
+        .unwrap();
+    // exact phase from the integer tick: ω·n/1000 with n < 2^53
+    let want = cardioid_volts(1500.0, rate * (tick as f64 / 1000.0));
+    for c in 0..3 {
+        assert!(
+            (volts[c] - want[c]).abs() < 1e-6 * one_tick_v,
+            "tick {tick} ch {c}: {} vs {}",
+            volts[c],
+            want[c]
+        );
+    }
+    // and every tick ran exactly once, in order
+    assert_eq!(report.timing.skipped, 0);
+}
+
+/// Two virtual-time runs of the sim backend give bit-identical shell trajectories.
+#[test]
+fn virtual_time_runs_are_bit_identical() {
+    let run = || {
+        let mut act = actuator(1000.0, PI / 5.0, 0.5, 10.0);
+        let mut sim = SimBackend::new(
+            ShellParams::paper(),
+            &ActuatorParams::paper(),
+            SimFidelity::QuasiStatic,
+            1000.0,
+            0.0,
+        );
+        let mut thetas = Vec::new();
+        let mut clock = VirtualClock::new();
+        // Drive through a wrapper that records the sim's θ after each write.
+        struct Wrap<'a>(&'a mut SimBackend, &'a mut Vec<u64>);
+        impl DacBackend for Wrap<'_> {
+            fn name(&self) -> &'static str {
+                "sim"
+            }
+            fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
+                self.0.write_volts(tick, volts)?;
+                self.1.push(self.0.sample().theta_unwrapped_rad.to_bits());
+                Ok(())
+            }
+            fn safe_state(&mut self) -> Result<(), BackendError> {
+                self.0.safe_state()
+            }
+        }
+        let r = run_loop(
+            &mut clock,
+            &mut Wrap(&mut sim, &mut thetas),
+            &mut act,
+            None,
+            &settings(1000.0),
+            &StopSignal::new(),
+            &Progress::new(),
+        )
+        .unwrap();
+        (thetas, r.snaps)
+    };
+    let (a, _) = run();
+    let (b, _) = run();
+    assert!(a.len() > 10_000);
+    assert_eq!(a, b);
+}
+
+/// One signal: the soft stop ramps the output down to 0 V through the slew-limited chain
+/// and the loop reports `Stopped`; two signals: 0 V on the next tick.
+#[test]
+fn signals_soft_stop_then_immediate_zero() {
+    // First signal raised before the run: ramp-out from the start.
+    let stop = StopSignal::new();
+    stop.raise();
+    let mut act = actuator(1500.0, PI / 30.0, 0.2, 5.0);
+    let mut rec = Recorder::default();
+    let r = run_loop(
+        &mut VirtualClock::new(),
+        &mut rec,
+        &mut act,
+        None,
+        &settings(1500.0),
+        &stop,
+        &Progress::new(),
+    )
+    .unwrap();
+    assert!(
+        matches!(r.exit, LoopExit::Stopped { signals: 1 }),
+        "{:?}",
+        r.exit
+    );
+    assert!(r.last_tick < 400, "soft stop took {} ticks", r.last_tick);
+    assert_eq!(rec.writes.last().unwrap().1, [0.0; 3]);
+    assert!(rec.safe_states >= 1);
+
+    let stop = StopSignal::new();
+    stop.raise();
+    stop.raise();
+    let mut act = actuator(1500.0, PI / 30.0, 0.2, 5.0);
+    let mut rec = Recorder::default();
+    let r = run_loop(
+        &mut VirtualClock::new(),
+        &mut rec,
+        &mut act,
+        None,
+        &settings(1500.0),
+        &stop,
+        &Progress::new(),
+    )
+    .unwrap();
+    assert!(matches!(r.exit, LoopExit::Stopped { signals: 2 }));
+    assert_eq!(r.last_tick, 0);
+    assert_eq!(rec.writes.last().unwrap().1, [0.0; 3]);
+}
+
+/// A persistent backend error ends the run as a fault after the safe state; a timeout is
+/// retried first.
+#[test]
+fn backend_fault_goes_to_safe_state() {
+    for kind in [
+        ErrorKind::Disconnected,
+        ErrorKind::Timeout,
+        ErrorKind::Protocol,
+    ] {
+        let mut act = actuator(1500.0, PI / 30.0, 0.2, 5.0);
+        let mut rec = Recorder {
+            fail_at: Some((300, kind)),
+            ..Recorder::default()
+        };
+        let r = run_loop(
+            &mut VirtualClock::new(),
+            &mut rec,
+            &mut act,
+            None,
+            &settings(1500.0),
+            &StopSignal::new(),
+            &Progress::new(),
+        )
+        .unwrap();
+        match r.exit {
+            LoopExit::Fault {
+                error,
+                safe_state_ok,
+            } => {
+                assert_eq!(error.kind, kind);
+                assert!(safe_state_ok);
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(r.last_tick, 300);
+        assert_eq!(r.last_out_v, [0.0; 3]);
+        assert_eq!(rec.safe_states, 1);
+    }
+}
