@@ -71,6 +71,8 @@ fn allocations_for(plateau_s: f64, fidelity: SimFidelity) -> (u64, u64) {
         amplitude_v: 1000.0,
         epoch_offset_ns: None,
         blocking_log: false,
+        scene_every_ticks: None,
+        radius_m: 0.1225,
     };
     let (stop, progress) = (StopSignal::new(), Progress::new());
     let mut clock = VirtualClock::new();

@@ -265,3 +265,52 @@ fn bad_config_exits_2_with_the_message() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--duration"));
 }
+
+#[test]
+fn scene_channel_is_opt_in() {
+    let d = tmp("scene");
+    let on = d.join("on.mcap");
+    let out = Command::new(BIN)
+        .args([
+            "run",
+            repo("tests/fixtures/run/scene.toml").to_str().unwrap(),
+            "--virtual-time",
+            "--duration",
+            "5",
+            "--log",
+            on.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let msgs = read_all(&on);
+    let scenes = &msgs["/shell/scene"];
+    assert_eq!(scenes.len(), 51, "10 Hz over 5 s, tick 0 included");
+    let tri = &scenes[0]["entities"][0]["triangles"][0];
+    assert!(tri["points"].as_array().unwrap().len() > 100);
+    assert_eq!(tri["indices"].as_array().unwrap().len() % 3, 0);
+    let off = d.join("off.mcap");
+    let out = Command::new(BIN)
+        .args([
+            "run",
+            repo("config/sim.toml").to_str().unwrap(),
+            "--virtual-time",
+            "--duration",
+            "5",
+            "--log",
+            off.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let bytes = std::fs::read(&off).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert!(
+        summary.channels.values().all(|c| c.topic != "/shell/scene"),
+        "scene channel registered while off"
+    );
+}

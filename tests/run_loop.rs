@@ -8,18 +8,11 @@ use precess::backend::sim::{SimBackend, SimFidelity};
 use precess::backend::{BackendError, DacBackend, ErrorKind};
 use precess::model::piezo::cardioid_volts;
 use precess::model::{ActuatorParams, ShellParams};
+use precess::runtime::VirtualClock;
 use precess::runtime::control_loop::{LoopExit, LoopSettings, Progress, StopSignal, run_loop};
-use precess::runtime::{OverrunPolicy, VirtualClock};
 
 fn settings(amplitude_v: f64) -> LoopSettings {
-    LoopSettings {
-        rate_hz: 1000,
-        overrun: OverrunPolicy::Skip,
-        stop_at_tick: None,
-        amplitude_v,
-        epoch_offset_ns: None,
-        blocking_log: false,
-    }
+    LoopSettings::new(1000, amplitude_v)
 }
 
 fn actuator(amplitude_v: f64, rate: f64, ramp_s: f64, plateau_s: f64) -> Actuator {

@@ -1,7 +1,7 @@
 //! `precess run CONFIG`: the real-time (or virtual-time) control loop.
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use clap::Args;
 use precess::backend::DacBackend;
@@ -19,8 +19,9 @@ use super::{CliError, CliResult};
 /// Arguments of `precess run`.
 #[derive(Args, Debug)]
 pub struct RunArgs {
-    /// TOML run configuration (e.g. config/sim.toml).
-    pub config: PathBuf,
+    /// TOML run configuration, e.g. config/sim.toml (default: the embedded copy of
+    /// config/sim.toml, so the binary runs without any file).
+    pub config: Option<PathBuf>,
     /// Run as fast as the CPU allows on a virtual clock (bit-identical between runs);
     /// log times are then ns since the start.
     #[arg(long)]
@@ -40,6 +41,9 @@ pub struct RunArgs {
     /// Do not request SCHED_FIFO / mlockall / timer slack (real-time runs).
     #[arg(long)]
     pub no_realtime: bool,
+    /// Write no MCAP file (only with --virtual-time: for measuring the loop's throughput).
+    #[arg(long, requires = "virtual_time")]
+    pub no_log: bool,
 }
 
 /// `{timestamp}` → UTC `YYYYMMDDTHHMMSSZ`.
@@ -108,7 +112,32 @@ fn spawn_signal_thread(stop: StopSignal) -> Result<(), CliError> {
 }
 
 fn spawn_progress(progress: Progress, total_ticks: u64, rate_hz: f64) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
     let bar = indicatif::ProgressBar::new(total_ticks);
+    if !std::io::stderr().is_terminal() {
+        // No terminal (CI, a pipe): a plain line every 10 s instead of a bar.
+        let b = bar.clone();
+        std::thread::Builder::new()
+            .name("progress".into())
+            .spawn(move || {
+                let mut last = Instant::now();
+                while !b.is_finished() {
+                    std::thread::sleep(Duration::from_millis(200));
+                    if last.elapsed() >= Duration::from_secs(10) {
+                        last = Instant::now();
+                        let tick = progress.tick();
+                        eprintln!(
+                            "precess: t = {:.1} s of {:.1} s, θ = {:+.3} rad",
+                            tick as f64 / rate_hz,
+                            total_ticks as f64 / rate_hz,
+                            progress.theta()
+                        );
+                    }
+                }
+            })
+            .ok();
+        return bar;
+    }
     bar.set_style(
         indicatif::ProgressStyle::with_template(
             "{elapsed_precise} [{bar:30}] {percent:>3}% t={msg}",
@@ -136,7 +165,15 @@ fn spawn_progress(progress: Progress, total_ticks: u64, rate_hz: f64) -> indicat
 
 /// Runs `precess run`.
 pub fn run(a: RunArgs) -> CliResult {
-    let cfg = Config::load(&a.config).map_err(|e| CliError::bad_input(e.to_string()))?;
+    let cfg = match &a.config {
+        Some(p) => Config::load(p),
+        None => Config::load_embedded_default(),
+    }
+    .map_err(|e| CliError::bad_input(e.to_string()))?;
+    let config_name = a.config.as_ref().map_or_else(
+        || "embedded config/sim.toml".to_owned(),
+        |p| p.display().to_string(),
+    );
     if let Some(d) = a.duration
         && !(d.is_finite() && d > 0.0)
     {
@@ -146,10 +183,10 @@ pub fn run(a: RunArgs) -> CliResult {
     }
     let shell = cfg
         .shell_params()
-        .map_err(|e| CliError::bad_input(format!("{}: {e}", a.config.display())))?;
+        .map_err(|e| CliError::bad_input(format!("{config_name}: {e}")))?;
     let act = cfg
         .actuator_params()
-        .map_err(|e| CliError::bad_input(format!("{}: {e}", a.config.display())))?;
+        .map_err(|e| CliError::bad_input(format!("{config_name}: {e}")))?;
     if let Some(w) = shell.validity_warning() {
         eprintln!("warning: {w}");
     }
@@ -195,10 +232,18 @@ pub fn run(a: RunArgs) -> CliResult {
     let json = cfg
         .to_json()
         .map_err(|e| CliError::failure(e.to_string()))?;
-    let options = LogOptions::default().with_config(toml, json);
+    let mut options = LogOptions::default().with_config(toml, json);
+    options.scene = cfg.log.scene_hz > 0.0;
+    let log_path = if a.no_log {
+        std::env::temp_dir().join(format!("precess-nolog-{}.mcap", std::process::id()))
+    } else {
+        log_path
+    };
     let (writer, sender) =
         LogWriter::create(&log_path, options).map_err(|e| CliError::failure(e.to_string()))?;
 
+    install_tracing(sender.clone(), settings_epoch(a.virtual_time));
+    tracing::info!(config = %config_name, log = %log_path.display(), virtual_time = a.virtual_time, "run starting");
     let stop = StopSignal::new();
     spawn_signal_thread(stop.clone())?;
     let progress = Progress::new();
@@ -220,15 +265,19 @@ pub fn run(a: RunArgs) -> CliResult {
         amplitude_v: cfg.waveform.amplitude_v,
         epoch_offset_ns: None,
         blocking_log: a.virtual_time,
+        scene_every_ticks: (cfg.log.scene_hz > 0.0)
+            .then(|| ((f64::from(rate_hz) / cfg.log.scene_hz).round() as u64).max(1)),
+        radius_m: shell.radius_m,
     };
     let started = std::time::Instant::now();
+    let log_sender = (!a.no_log).then_some(&sender);
     let result = if a.virtual_time {
         let mut clock = VirtualClock::new();
         run_loop(
             &mut clock,
             backend.as_mut(),
             &mut actuator,
-            Some(&sender),
+            log_sender,
             &settings,
             &stop,
             &progress,
@@ -315,9 +364,26 @@ fn print_report(r: &LoopReport, log: &Path, written: u64, dropped: u64, wall: Du
     );
 }
 
-/// A tracing subscriber: human output on stderr and a copy on `/log` (not installed yet
-/// for runs: the loop reports through events).
-#[allow(dead_code)]
-pub fn tracing_layer(sender: precess::log::LogSender) -> McapTracingLayer {
-    McapTracingLayer::new(sender)
+/// Log times for `/log`: Unix-epoch ns in real time, ns since the start in virtual time.
+fn settings_epoch(virtual_time: bool) -> Option<Instant> {
+    virtual_time.then(Instant::now)
+}
+
+/// tracing → stderr (warnings and errors) and → `/log` (info and above).
+fn install_tracing(sender: precess::log::LogSender, virtual_start: Option<Instant>) {
+    use tracing_subscriber::Layer;
+    use tracing_subscriber::layer::SubscriberExt;
+    let mut layer = McapTracingLayer::new(sender);
+    if let Some(start) = virtual_start {
+        layer = layer.with_clock(move || {
+            let ns = start.elapsed().as_nanos() as u64;
+            (ns, ns as f64 * 1e-9)
+        });
+    }
+    let stderr = tracing_subscriber::fmt::layer()
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .with_filter(tracing_subscriber::filter::LevelFilter::WARN);
+    let subscriber = tracing_subscriber::registry().with(layer).with(stderr);
+    let _ = tracing::subscriber::set_global_default(subscriber);
 }

@@ -225,6 +225,19 @@ pub enum Record {
         /// The message.
         msg: LogLine,
     },
+    /// `/shell/scene` from the cylinder's parameters: plain data on the queue, the writer
+    /// thread builds the triangle mesh (so the tick path never allocates for the scene).
+    /// Ignored unless the writer was created with `scene: true`.
+    ShellShape {
+        /// MCAP log time, ns.
+        log_time_ns: u64,
+        /// Curvature magnitude k, 1/m.
+        k_per_m: f64,
+        /// Axis φ, rad.
+        phi_rad: f64,
+        /// Disk radius L, m.
+        radius_m: f64,
+    },
     /// `/shell/scene` (boxed; ignored unless the writer was created with `scene: true`).
     Scene {
         /// MCAP log time, ns.
@@ -245,7 +258,8 @@ impl Record {
             | Record::LoopTiming { log_time_ns, .. }
             | Record::Event { log_time_ns, .. }
             | Record::Log { log_time_ns, .. }
-            | Record::Scene { log_time_ns, .. } => *log_time_ns,
+            | Record::Scene { log_time_ns, .. }
+            | Record::ShellShape { log_time_ns, .. } => *log_time_ns,
         }
     }
 
@@ -260,7 +274,7 @@ impl Record {
             Record::LoopTiming { .. } => topics::LOOP_TIMING,
             Record::Event { .. } => topics::EVENTS,
             Record::Log { .. } => topics::LOG,
-            Record::Scene { .. } => topics::SHELL_SCENE,
+            Record::Scene { .. } | Record::ShellShape { .. } => topics::SHELL_SCENE,
         }
     }
 
@@ -273,7 +287,7 @@ impl Record {
             Record::ShellMeasured { msg, .. } => Some(msg.t_s),
             Record::Event { msg, .. } => Some(msg.t_s),
             Record::Log { msg, .. } => Some(msg.t_s),
-            Record::LoopTiming { .. } | Record::Scene { .. } => None,
+            Record::LoopTiming { .. } | Record::Scene { .. } | Record::ShellShape { .. } => None,
         }
     }
 

@@ -207,6 +207,10 @@ impl Drop for LogWriter {
 /// Index of each topic's channel in [`FileState::channels`].
 const N_TOPICS: usize = 8;
 
+/// Mesh resolution of `/shell/scene`: rings × sectors around the centre.
+const SCENE_RINGS: usize = 12;
+const SCENE_SECTORS: usize = 48;
+
 fn topic_index(rec: &Record) -> usize {
     match rec {
         Record::ActuationCommand { .. } => 0,
@@ -216,7 +220,7 @@ fn topic_index(rec: &Record) -> usize {
         Record::LoopTiming { .. } => 4,
         Record::Event { .. } => 5,
         Record::Log { .. } => 6,
-        Record::Scene { .. } => 7,
+        Record::Scene { .. } | Record::ShellShape { .. } => 7,
     }
 }
 
@@ -272,6 +276,7 @@ impl FileState {
         };
         let mut mcap = WriteOptions::new()
             .compression(Some(Compression::Zstd))
+            .compression_level(1)
             .compression_threads(0)
             .chunk_size(Some(options.chunk_size.max(1)))
             .profile("")
@@ -332,6 +337,24 @@ impl FileState {
             Record::Event { msg, .. } => serde_json::to_writer(buf, &msg.to_event()),
             Record::Log { msg, .. } => serde_json::to_writer(buf, msg),
             Record::Scene { msg, .. } => serde_json::to_writer(buf, msg.as_ref()),
+            Record::ShellShape {
+                log_time_ns,
+                k_per_m,
+                phi_rad,
+                radius_m,
+            } => {
+                let (vertices, indices) = crate::model::geometry::disk_mesh(
+                    *k_per_m,
+                    *phi_rad,
+                    *radius_m,
+                    SCENE_RINGS,
+                    SCENE_SECTORS,
+                );
+                serde_json::to_writer(
+                    buf,
+                    &SceneUpdate::shell_mesh(*log_time_ns, &vertices, &indices),
+                )
+            }
         };
         encoded.map_err(|source| LogError::Encode {
             path: self.path.clone(),

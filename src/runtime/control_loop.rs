@@ -80,6 +80,28 @@ pub struct LoopSettings {
     pub epoch_offset_ns: Option<u64>,
     /// Wait for room in the log queue instead of dropping (virtual time only).
     pub blocking_log: bool,
+    /// Publish `/shell/scene` every this many ticks (None: the channel is off and nothing
+    /// is computed for it).
+    pub scene_every_ticks: Option<u64>,
+    /// Disk radius for the scene mesh, m.
+    pub radius_m: f64,
+}
+
+impl LoopSettings {
+    /// Settings with the defaults of a config without `[log] scene_hz`: 1 kHz, skip,
+    /// no scene, no forced stop, virtual-time log times.
+    pub fn new(rate_hz: u32, amplitude_v: f64) -> Self {
+        Self {
+            rate_hz,
+            overrun: OverrunPolicy::Skip,
+            stop_at_tick: None,
+            amplitude_v,
+            epoch_offset_ns: None,
+            blocking_log: false,
+            scene_every_ticks: None,
+            radius_m: 0.0,
+        }
+    }
 }
 
 /// How the loop ended.
@@ -377,6 +399,16 @@ pub fn run_loop<C: Clock + ?Sized, B: DacBackend + ?Sized>(
                 progress
                     .theta_bits
                     .store(s.theta_unwrapped_rad.to_bits(), Ordering::Relaxed);
+                if let Some(n) = settings.scene_every_ticks
+                    && tick % n.max(1) == 0
+                {
+                    logger.send(Record::ShellShape {
+                        log_time_ns: lt,
+                        k_per_m: s.k_per_m,
+                        phi_rad: s.phi_rad,
+                        radius_m: settings.radius_m,
+                    });
+                }
                 logger.send(Record::shell_state(
                     lt,
                     ShellState {
