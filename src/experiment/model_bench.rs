@@ -67,33 +67,8 @@ impl XorShift {
 
 /// Reference roots of G: dense scan + bisection to the last bit.
 pub fn reference_roots(pot: &Potential, n: usize) -> Vec<f64> {
-    let g = |t: f64| pot.g_dg(t).0;
     let mut out = Vec::new();
-    let mut ta = 0.0;
-    let mut ga = g(0.0);
-    for i in 1..=n {
-        let tb = TAU * i as f64 / n as f64;
-        let gb = g(tb);
-        if ga == 0.0 {
-            out.push(ta);
-        } else if (ga < 0.0) != (gb < 0.0) && gb != 0.0 {
-            let (mut lo, mut hi, glo) = (ta, tb, ga);
-            for _ in 0..200 {
-                let mid = 0.5 * (lo + hi);
-                if mid <= lo || mid >= hi {
-                    break;
-                }
-                if (g(mid) < 0.0) == (glo < 0.0) {
-                    lo = mid
-                } else {
-                    hi = mid
-                }
-            }
-            out.push(0.5 * (lo + hi));
-        }
-        ta = tb;
-        ga = gb;
-    }
+    scan_bisect(pot, n, 0.0, &mut out);
     out
 }
 
@@ -124,7 +99,8 @@ fn set_error(found: &[f64], reference: &[f64]) -> f64 {
     err
 }
 
-/// The scan + bisection method (what the SciPy peer does), as a measured alternative.
+/// The scan + bisection method (what the SciPy peer does): `n` samples, bisection of each
+/// sign change down to `tol` rad (0: to the last bit). Also the bench's reference.
 fn scan_bisect(pot: &Potential, n: usize, tol: f64, out: &mut Vec<f64>) {
     out.clear();
     let g = |t: f64| pot.g_dg(t).0;
@@ -133,10 +109,15 @@ fn scan_bisect(pot: &Potential, n: usize, tol: f64, out: &mut Vec<f64>) {
     for i in 1..=n {
         let tb = TAU * i as f64 / n as f64;
         let gb = g(tb);
-        if (ga < 0.0) != (gb < 0.0) {
+        if ga == 0.0 {
+            out.push(ta);
+        } else if (ga < 0.0) != (gb < 0.0) && gb != 0.0 {
             let (mut lo, mut hi, glo) = (ta, tb, ga);
             while hi - lo > tol {
                 let mid = 0.5 * (lo + hi);
+                if mid <= lo || mid >= hi {
+                    break;
+                }
                 if (g(mid) < 0.0) == (glo < 0.0) {
                     lo = mid
                 } else {

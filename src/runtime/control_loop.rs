@@ -164,10 +164,15 @@ impl Logger<'_> {
     fn event(&self, log_time_ns: u64, t_s: f64, kind: EventKind, detail: EventDetail) {
         self.send(Record::event(log_time_ns, t_s, kind, detail));
     }
-}
-
-fn fault_reason(kind: ErrorKind) -> FaultReason {
-    FaultReason::from(kind)
+    /// A backend `fault` event (no channel).
+    #[inline]
+    fn backend_fault(&self, log_time_ns: u64, t_s: f64, kind: ErrorKind) {
+        let detail = EventDetail::Fault {
+            channel: None,
+            reason: FaultReason::from(kind),
+        };
+        self.event(log_time_ns, t_s, EventKind::Fault, detail);
+    }
 }
 
 /// Writes with the error policy: `Timeout` is retried [`WRITE_RETRIES`] times within the
@@ -350,15 +355,7 @@ pub fn run_loop<C: Clock + ?Sized, B: DacBackend + ?Sized>(
 
         if let Err(error) = write_with_retry(backend, tick, out.out_v) {
             let safe_state_ok = backend.safe_state().is_ok();
-            logger.event(
-                lt,
-                t_s,
-                EventKind::Fault,
-                EventDetail::Fault {
-                    channel: None,
-                    reason: fault_reason(error.kind),
-                },
-            );
+            logger.backend_fault(lt, t_s, error.kind);
             report.exit = LoopExit::Fault {
                 error,
                 safe_state_ok,
@@ -466,14 +463,10 @@ pub fn run_loop<C: Clock + ?Sized, B: DacBackend + ?Sized>(
     if !matches!(report.exit, LoopExit::Fault { .. }) {
         let tick = report.last_tick + 1;
         if let Err(error) = backend.safe_state() {
-            logger.event(
+            logger.backend_fault(
                 log_time(clock.now_ns(), tick),
                 tick as f64 * period_s,
-                EventKind::Fault,
-                EventDetail::Fault {
-                    channel: None,
-                    reason: fault_reason(error.kind),
-                },
+                error.kind,
             );
             report.exit = LoopExit::Fault {
                 error,
