@@ -7,6 +7,7 @@
 //! - [`equilibria`]: every equilibrium of a target curvature;
 //! - [`piezo`]: the MFC map voltages → k̄ (eq:barkv, eq:actuationsplitk);
 //! - [`geometry`]: the cylinder shape, peripheral displacement (eq:wkrel) and a mesh;
+//! - [`identify`]: parameters from bench measurements (eq:wkrel, eq:stabmarginforf inverted);
 //! - [`tracker`]: the quasi-static tracker with snap-through detection;
 //! - [`dynamic`]: the one-degree-of-freedom dynamic fidelity;
 //! - [`threshold`]: the actuation thresholds V̄*, V̄** (eq:rhostar, eq:thresholdUC).
@@ -16,6 +17,7 @@ pub mod dynamic;
 pub mod energy;
 pub mod equilibria;
 pub mod geometry;
+pub mod identify;
 pub mod params;
 pub mod piezo;
 pub mod quartic;
