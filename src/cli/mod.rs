@@ -2,6 +2,8 @@
 
 use clap::{Parser, Subcommand};
 
+mod identify;
+mod scene;
 mod uc;
 
 /// Exit code for bad input (config, argument, file).
@@ -57,6 +59,11 @@ enum Command {
     /// Reading run logs.
     #[command(subcommand)]
     Log(LogCommand),
+    /// Model parameters from bench measurements (paper section 5, Table 1, Appendix).
+    #[command(subcommand)]
+    Identify(identify::IdentifyCommand),
+    /// One lab scene of the model: an SVG figure, a CSV and a JSON summary in --out DIR.
+    Scene(scene::SceneArgs),
 }
 
 #[derive(Subcommand, Debug)]
@@ -86,6 +93,8 @@ pub fn main() -> i32 {
     let result = match cli.command {
         Command::Uc(c) => uc::run(c),
         Command::Bench(c) => uc::run_bench(c),
+        Command::Identify(c) => identify::run(c),
+        Command::Scene(a) => scene::run(a),
         Command::Log(LogCommand::Summary { file, json }) => match precess::log::summarize(&file) {
             Ok(s) => {
                 if json {

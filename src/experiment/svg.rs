@@ -1,0 +1,99 @@
+//! Line figures as SVG text (plotters' SVG backend, no font library: labels stay `<text>`
+//! elements whose layout plotters only estimates).
+
+use plotters::prelude::*;
+
+/// One curve of a panel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Legend label.
+    pub name: String,
+    /// (x, y) points, drawn as a polyline in order.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// One chart; panels are stacked vertically.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Panel {
+    /// Caption.
+    pub title: String,
+    /// x-axis label (with unit).
+    pub x_label: String,
+    /// y-axis label (with unit).
+    pub y_label: String,
+    /// The curves.
+    pub series: Vec<Series>,
+}
+
+/// Width of a figure, px.
+pub const WIDTH_PX: u32 = 800;
+/// Height of one panel, px.
+pub const PANEL_HEIGHT_PX: u32 = 360;
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !(lo.is_finite() && hi.is_finite()) {
+        return (0.0, 1.0);
+    }
+    let pad = if hi > lo {
+        0.05 * (hi - lo)
+    } else {
+        0.5 * lo.abs().max(1e-9)
+    };
+    (lo - pad, hi + pad)
+}
+
+/// Renders the panels into one SVG document. Errors are plotters' drawing errors as text.
+pub fn render(panels: &[Panel]) -> Result<String, String> {
+    let n = panels.len().max(1) as u32;
+    let mut buf = String::new();
+    {
+        let root =
+            SVGBackend::with_string(&mut buf, (WIDTH_PX, PANEL_HEIGHT_PX * n)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let areas = root.split_evenly((n as usize, 1));
+        for (area, panel) in areas.iter().zip(panels) {
+            let pts = || panel.series.iter().flat_map(|s| s.points.iter());
+            let (x0, x1) = range(pts().map(|p| p.0));
+            let (y0, y1) = range(pts().map(|p| p.1));
+            let mut chart = ChartBuilder::on(area)
+                .caption(&panel.title, ("sans-serif", 18))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(70)
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .x_desc(panel.x_label.as_str())
+                .y_desc(panel.y_label.as_str())
+                .draw()
+                .map_err(|e| e.to_string())?;
+            for (i, s) in panel.series.iter().enumerate() {
+                let color = Palette99::pick(i).to_rgba();
+                chart
+                    .draw_series(LineSeries::new(
+                        s.points.iter().copied(),
+                        color.stroke_width(2),
+                    ))
+                    .map_err(|e| e.to_string())?
+                    .label(s.name.as_str())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+            }
+            if panel.series.len() > 1 {
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(buf)
+}
