@@ -2,7 +2,9 @@
 
 use clap::{Parser, Subcommand};
 
+mod identify;
 mod run;
+mod scene;
 mod uc;
 
 /// Exit code for bad input (config, argument, file).
@@ -63,6 +65,11 @@ enum Command {
     /// Reading run logs.
     #[command(subcommand)]
     Log(LogCommand),
+    /// Model parameters from bench measurements (paper section 5, Table 1, Appendix).
+    #[command(subcommand)]
+    Identify(identify::IdentifyCommand),
+    /// One lab scene of the model: an SVG figure, a CSV and a JSON summary in --out DIR.
+    Scene(scene::SceneArgs),
 }
 
 #[derive(Subcommand, Debug)]
@@ -93,6 +100,8 @@ pub fn main() -> i32 {
         Command::Run(a) => run::run(a),
         Command::Uc(c) => uc::run(c),
         Command::Bench(c) => uc::run_bench(c),
+        Command::Identify(c) => identify::run(c),
+        Command::Scene(a) => scene::run(a),
         Command::Log(LogCommand::Summary { file, json }) => match precess::log::summarize(&file) {
             Ok(s) => {
                 if json {
