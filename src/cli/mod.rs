@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 
 mod run;
+mod sweep;
 mod uc;
 
 /// Exit code for bad input (config, argument, file).
@@ -54,6 +55,10 @@ enum Command {
     /// Real time by default (absolute deadlines, SCHED_FIFO/mlockall when permitted);
     /// SIGINT/SIGTERM ramps down to 0 V and finishes the log (a second signal: 0 V at once).
     Run(run::RunArgs),
+    /// Rate and amplitude sweeps through the control loop (virtual time, in parallel,
+    /// resumable): one MCAP per run, thresholds by simulation, report.md with SVG figures
+    /// and summary.json in DIR.
+    Sweep(sweep::SweepArgs),
     /// The uniform-curvature shell model: equilibria, tracking, thresholds.
     #[command(subcommand)]
     Uc(uc::UcCommand),
@@ -91,6 +96,7 @@ pub fn main() -> i32 {
     };
     let result = match cli.command {
         Command::Run(a) => run::run(a),
+        Command::Sweep(a) => sweep::run(a),
         Command::Uc(c) => uc::run(c),
         Command::Bench(c) => uc::run_bench(c),
         Command::Log(LogCommand::Summary { file, json }) => match precess::log::summarize(&file) {

@@ -1,3 +1,6 @@
 //! Experiments: benchmarks of the model, sweeps and reports.
 
+pub mod figures;
 pub mod model_bench;
+pub mod report;
+pub mod sweep;
