@@ -137,7 +137,10 @@ fn short_sweep_summary_figures_thresholds_and_resume() {
     assert_eq!(dynamic.len(), 2);
     for r in dynamic {
         let d = r["max_abs_diff_from_quasi_static_rad"].as_f64().unwrap();
-        assert!(d.is_finite() && d < 0.1, "{r}");
+        // At π/5 the actuation is only ~10× slower than the shell: the dynamic θ lags by a
+        // tenth of a radian where θ moves fastest (t ≈ π/2, 3π/2); at the paper's rates it is
+        // far smaller (docs/sweep.md).
+        assert!(d.is_finite() && d < 0.3, "{r}");
     }
 
     // Thresholds by simulation against `uc threshold` on the same shell.
@@ -268,7 +271,11 @@ fn bad_input_exits_2_naming_it() {
         .unwrap();
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("sweep.rates_rad_per_s"), "{stderr}");
+    // (the first sweep rate also fills `[waveform]`, which is checked first)
+    assert!(
+        stderr.contains("bad.toml") && stderr.contains("rate_rad_per_s = -1"),
+        "{stderr}"
+    );
     // A bad tolerance and --jobs 0 too.
     for args in [vec!["--threshold-tolerance-v", "0"], vec!["--jobs", "0"]] {
         let o = Command::new(BIN)
