@@ -296,3 +296,59 @@ fn bad_input_exits_2_naming_it() {
     assert!(!dir.join("out2").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn realtime_runs_on_the_real_clock_and_refuses_missing_hardware() {
+    let dir = tmp("rt");
+    let config = dir.join("rt.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "include = \"{}\"\n[sweep]\nrates_rad_per_s = [\"2*pi\"]\namplitudes_v = [1500.0]\n\
+             thresholds = false\n[waveform]\nramp_in_s = 0.1\nramp_out_s = 0.1\n[loop]\nrate_hz = 200\n",
+            repo("config/paper.toml").display()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let started = Instant::now();
+    let o = Command::new(BIN)
+        .args(["sweep"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&out)
+        .args(["--realtime", "--no-dynamic"])
+        .output()
+        .unwrap();
+    let wall = started.elapsed().as_secs_f64();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // 1.2 s of actuation on the real clock.
+    assert!(wall >= 1.2, "{wall} s: not real time");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let rot = summary["runs"][0]["total_rotation_rad"].as_f64().unwrap();
+    assert!((rot.abs() - TAU).abs() < 1e-3, "{summary}");
+
+    // A hardware backend is not faked: exit 1 before anything runs.
+    let hw = dir.join("hw.toml");
+    let text = std::fs::read_to_string(&config).unwrap()
+        + "[backend]\nkind = \"serial\"\n[backend.serial]\nport = \"/dev/null\"\n\
+           [backend.calibration]\ngain_v_per_v = [150.0, 150.0, 150.0]\ndac_bits = 16\n\
+           dac_min_v = -10.0\ndac_max_v = 10.0\n";
+    std::fs::write(&hw, text).unwrap();
+    let o = Command::new(BIN)
+        .args(["sweep"])
+        .arg(&hw)
+        .arg("--out")
+        .arg(dir.join("out-hw"))
+        .args(["--realtime", "--no-dynamic"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("backend `serial` is not available"),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

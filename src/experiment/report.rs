@@ -453,9 +453,10 @@ pub fn write_report(dir: &Path, cfg: &Config, out: &SweepOutcome) -> Result<Path
             "\nLargest difference over all rates: {worst:.3e} rad ({:.3}°). {}",
             worst.to_degrees(),
             if worst < 0.05 {
-                "The model is rate-independent over these rates, as the paper observed between \
-                 π/30 and π/150 rad/s: the shell's own dynamics (natural period well under a \
-                 second) are far faster than the actuation."
+                "Every rate turns θ by the same total rotation in both fidelities, and the \
+                 difference is a small lag of the dynamic θ where θ moves fastest (see the phase \
+                 of the maximum), growing with ω: the model is rate-independent over these rates, \
+                 as the paper observed experimentally between π/30 and π/150 rad/s."
             } else {
                 "The dynamic model departs from the quasi-static one at these rates: it does not \
                  reproduce the paper's observed rate independence here."

@@ -1141,7 +1141,15 @@ pub fn run_sweep(
     let configs: Vec<Config> = points
         .iter()
         .chain(&dyn_points)
-        .map(|p| point_config(cfg, p))
+        .map(|p| {
+            let mut c = point_config(cfg, p)?;
+            if !opts.realtime {
+                // Virtual time is a simulation: the sim backend, whatever the config drives
+                // on the real clock.
+                c.backend.kind = BackendKind::Sim;
+            }
+            Ok::<_, SweepError>(c)
+        })
         .collect::<Result<_, _>>()?;
     if opts.realtime {
         // Build the backend once up front so a missing one is reported before anything runs.
