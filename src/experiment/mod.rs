@@ -1,5 +1,8 @@
 //! Experiments: benchmarks of the model, sweeps and reports.
 
+pub mod figures;
 pub mod model_bench;
 pub mod scene;
 pub mod svg;
+pub mod report;
+pub mod sweep;
