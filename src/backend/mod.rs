@@ -5,9 +5,17 @@
 //! config; the trait only does I/O.
 
 pub mod calibration;
+pub mod can_backend;
 pub mod canopen;
+pub mod factory;
+pub mod io_thread;
+pub mod peer;
+pub mod serial_backend;
 pub mod serial_frame;
 pub mod slcan;
+pub mod slcan_backend;
+pub mod transport_serial;
+pub mod transport_socketcan;
 
 use std::fmt;
 
@@ -121,6 +129,30 @@ pub enum Telemetry {
     Measured(MeasuredSample),
 }
 
+/// What a hardware backend put on the wire for the last `write_volts` (plain data, for the
+/// loop's `/dac/write` record).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DacWriteInfo {
+    /// The backend's sequence number of this write (the serial protocol's wire sequence).
+    pub sequence: u64,
+    /// DAC codes per channel.
+    pub codes: [i32; 3],
+    /// High voltages the codes stand for, volts (after quantisation).
+    pub volts: [f64; 3],
+    /// Not armed: the 0 V codes were written instead of the command.
+    pub disarmed: bool,
+}
+
+/// Something a backend wants on the run's timeline (start-up report, arming). Built when
+/// the backend is opened, so handing it over allocates nothing.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BackendNotice {
+    /// The backend is armed: it outputs the commanded voltages.
+    Armed,
+    /// Free text (calibration report, start-up summary).
+    Info(String),
+}
+
 pub mod sim;
 
 /// The D/A role: every call is fallible, nothing panics.
@@ -139,6 +171,14 @@ pub trait DacBackend {
     fn telemetry(&mut self) -> Telemetry {
         Telemetry::None
     }
+    /// What the last `write_volts` put on the wire (default: nothing to report).
+    fn last_write(&self) -> Option<DacWriteInfo> {
+        None
+    }
+    /// The next pending notice for the run's timeline (default: none).
+    fn take_notice(&mut self) -> Option<BackendNotice> {
+        None
+    }
 }
 
 impl<T: DacBackend + ?Sized> DacBackend for &mut T {
@@ -154,6 +194,12 @@ impl<T: DacBackend + ?Sized> DacBackend for &mut T {
     fn telemetry(&mut self) -> Telemetry {
         (**self).telemetry()
     }
+    fn last_write(&self) -> Option<DacWriteInfo> {
+        (**self).last_write()
+    }
+    fn take_notice(&mut self) -> Option<BackendNotice> {
+        (**self).take_notice()
+    }
 }
 
 impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
@@ -168,5 +214,11 @@ impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
     }
     fn telemetry(&mut self) -> Telemetry {
         (**self).telemetry()
+    }
+    fn last_write(&self) -> Option<DacWriteInfo> {
+        (**self).last_write()
+    }
+    fn take_notice(&mut self) -> Option<BackendNotice> {
+        (**self).take_notice()
     }
 }

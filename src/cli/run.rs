@@ -173,17 +173,27 @@ pub fn run(a: RunArgs) -> CliResult {
                 0.0,
             ))
         }
-        other => {
-            return Err(CliError::failure(format!(
-                "backend `{}` is not available in this build yet (only `sim`); nothing was written",
-                other.as_str()
-            )));
+        _ => {
+            let opts = precess::backend::factory::HardwareOptions {
+                port: a.port.clone(),
+                arm: a.arm,
+            };
+            match precess::backend::factory::open_hardware(&cfg, &opts) {
+                Ok(b) => Box::new(b),
+                Err(precess::backend::factory::FactoryError::BadInput(m)) => {
+                    return Err(CliError::bad_input(format!("{}: {m}", a.config.display())));
+                }
+                Err(e) => {
+                    return Err(CliError::failure(format!(
+                        "{e}; nothing was written beyond the start-up"
+                    )));
+                }
+            }
         }
     };
     if a.port.is_some() && cfg.backend.kind == BackendKind::Sim {
         eprintln!("note: --port is ignored by the sim backend");
     }
-    let _ = a.arm; // the sim backend needs no arming
 
     let log_path = a
         .log

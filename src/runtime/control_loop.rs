@@ -11,8 +11,11 @@ use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::time::Instant;
 
 use crate::actuation::Actuator;
-use crate::backend::{BackendError, DacBackend, ErrorKind, Telemetry};
-use crate::log::messages::{ActuationCommand, EventKind, LoopTiming, ShellMeasured, ShellState};
+use crate::backend::{BackendError, BackendNotice, DacBackend, ErrorKind, Telemetry};
+use crate::log::messages::{
+    ActuationCommand, BackendName, DacWrite, EventKind, LoopTiming, ShellMeasured, ShellState,
+    WriteResult,
+};
 use crate::log::{EventDetail, FaultReason, LogSender, Record};
 
 use super::{
@@ -148,6 +151,50 @@ fn fault_reason(kind: ErrorKind) -> FaultReason {
     FaultReason::from(kind)
 }
 
+fn backend_name(name: &str) -> BackendName {
+    match name {
+        "can" => BackendName::Can,
+        "slcan" => BackendName::Slcan,
+        "serial" => BackendName::Serial,
+        _ => BackendName::Sim,
+    }
+}
+
+/// `/dac/write` for backends that report what they put on the wire; notices to `/events`.
+fn log_backend<B: DacBackend + ?Sized>(
+    backend: &mut B,
+    logger: &Logger<'_>,
+    lt: u64,
+    t_s: f64,
+    outcome: Option<ErrorKind>,
+) {
+    if let Some(w) = backend.last_write() {
+        let result = match outcome {
+            Some(kind) => WriteResult::from(kind),
+            None if w.disarmed => WriteResult::Disarmed,
+            None => WriteResult::Ok,
+        };
+        logger.send(Record::dac_write(
+            lt,
+            DacWrite {
+                t_s,
+                backend: backend_name(backend.name()),
+                sequence: w.sequence,
+                codes: w.codes,
+                volts: w.volts,
+                result,
+            },
+        ));
+    }
+    while let Some(n) = backend.take_notice() {
+        let (kind, detail) = match n {
+            BackendNotice::Armed => (EventKind::Armed, EventDetail::None),
+            BackendNotice::Info(text) => (EventKind::Info, EventDetail::Text(text)),
+        };
+        logger.event(lt, t_s, kind, detail);
+    }
+}
+
 /// Writes with the error policy: `Timeout` is retried [`WRITE_RETRIES`] times within the
 /// tick; any other kind (or a persisting timeout) is returned.
 fn write_with_retry<B: DacBackend + ?Sized>(
@@ -231,6 +278,7 @@ pub fn run_loop<C: Clock + ?Sized, B: DacBackend + ?Sized>(
         if signals >= 2 {
             let out = actuator.force_zero();
             let ok = write_with_retry(backend, tick, out.out_v);
+            log_backend(backend, &logger, lt, t_s, ok.as_ref().err().map(|e| e.kind));
             let _ = backend.safe_state();
             report.last_out_v = out.out_v;
             logger.send(Record::command(
@@ -326,7 +374,15 @@ pub fn run_loop<C: Clock + ?Sized, B: DacBackend + ?Sized>(
             logger.event(lt, t_s, EventKind::RampInDone, EventDetail::None);
         }
 
-        if let Err(error) = write_with_retry(backend, tick, out.out_v) {
+        let written = write_with_retry(backend, tick, out.out_v);
+        log_backend(
+            backend,
+            &logger,
+            lt,
+            t_s,
+            written.as_ref().err().map(|e| e.kind),
+        );
+        if let Err(error) = written {
             let safe_state_ok = backend.safe_state().is_ok();
             logger.event(
                 lt,

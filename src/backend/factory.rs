@@ -1,0 +1,132 @@
+//! Builds a hardware backend from a validated configuration (the trait only does I/O).
+
+use super::BackendError;
+use super::calibration::{Calibration, CalibrationError, ChannelCalibration, DacEncoding};
+use super::can_backend::{self, CanOpenParams, CanSettings};
+use super::canopen::NodeId;
+use super::io_thread::HwBackend;
+use super::serial_backend::{self, SerialSettings};
+use super::slcan_backend::{self, SlcanSettings};
+use crate::config::{BackendKind, CalibrationConfig, Config};
+
+/// Command-line overrides for a hardware backend.
+#[derive(Debug, Clone, Default)]
+pub struct HardwareOptions {
+    /// `--port`: serial device or CAN interface, overriding the config.
+    pub port: Option<String>,
+    /// `--arm`: allow anything but 0 V.
+    pub arm: bool,
+}
+
+/// Why no backend was built.
+#[derive(Debug, thiserror::Error)]
+pub enum FactoryError {
+    /// The configuration or command line cannot work (exit code 2).
+    #[error("{0}")]
+    BadInput(String),
+    /// The device could not be opened or did not start (exit code 1).
+    #[error(transparent)]
+    Open(#[from] BackendError),
+}
+
+/// The calibration of `[backend.calibration]`: the same DAC for the three channels, two's
+/// complement codes (CANopen 0x6411 is INTEGER16; the serial bridge gets them
+/// sign-extended).
+///
+/// # Errors
+/// The first channel whose parameters the calibration refuses (e.g. more than 16 bits).
+pub fn calibration_from(c: &CalibrationConfig) -> Result<Calibration, CalibrationError> {
+    let ch = |i: usize| ChannelCalibration {
+        amp_gain_v_per_v: c.gain_v_per_v[i],
+        amp_offset_v: c.offset_v[i],
+        dac_min_v: c.dac_min_v,
+        dac_max_v: c.dac_max_v,
+        dac_bits: c.dac_bits,
+        encoding: DacEncoding::TwosComplement,
+    };
+    Calibration::new([ch(0), ch(1), ch(2)])
+}
+
+fn bad(msg: String) -> FactoryError {
+    FactoryError::BadInput(msg)
+}
+
+/// Opens the hardware backend the config selects (`can`, `slcan` or `serial`).
+///
+/// # Errors
+/// [`FactoryError::BadInput`] for `sim` (not a hardware backend), a missing port or a bad
+/// calibration; [`FactoryError::Open`] if the device fails to open or start.
+pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, FactoryError> {
+    let b = &cfg.backend;
+    let cal_cfg = b.calibration.as_ref().ok_or_else(|| {
+        bad("backend.kind: a hardware backend needs [backend.calibration]".to_owned())
+    })?;
+    let calibration =
+        calibration_from(cal_cfg).map_err(|e| bad(format!("backend.calibration: {e}")))?;
+    let heartbeat = |key: &str, ms: u32| {
+        u16::try_from(ms)
+            .ok()
+            .filter(|m| *m > 0)
+            .ok_or_else(|| bad(format!("{key} = {ms}: must lie in [1, 65535] ms")))
+    };
+    let node = |key: &str, id: u8| NodeId::new(id).map_err(|e| bad(format!("{key} = {id}: {e}")));
+    let backend = match b.kind {
+        BackendKind::Sim => {
+            return Err(bad(
+                "backend.kind = \"sim\" is not a hardware backend".to_owned()
+            ));
+        }
+        BackendKind::Serial => {
+            let s = b.serial.clone().unwrap_or_default();
+            let port = opts.port.clone().or(s.port).ok_or_else(|| {
+                bad("backend.serial.port is not set: give it in the config or with --port".into())
+            })?;
+            serial_backend::open(&SerialSettings {
+                port,
+                baud: s.baud,
+                heartbeat_ms: s.heartbeat_ms,
+                calibration,
+                armed: opts.arm,
+            })?
+        }
+        BackendKind::Slcan => {
+            let s = b.slcan.clone().unwrap_or_default();
+            let port = opts.port.clone().or(s.port.clone()).ok_or_else(|| {
+                bad("backend.slcan.port is not set: give it in the config or with --port".into())
+            })?;
+            slcan_backend::open(&SlcanSettings {
+                port,
+                baud: s.baud,
+                bitrate: s.bitrate,
+                params: CanOpenParams {
+                    node: node("backend.slcan.node_id", s.node_id)?,
+                    heartbeat_ms: heartbeat("backend.slcan.heartbeat_ms", s.heartbeat_ms)?,
+                    sync: false,
+                    calibration,
+                    armed: opts.arm,
+                },
+            })?
+        }
+        BackendKind::Can => {
+            let s = b.can.clone().unwrap_or_default();
+            can_backend::open(&CanSettings {
+                interface: opts.port.clone().unwrap_or(s.interface),
+                params: CanOpenParams {
+                    node: node("backend.can.node_id", s.node_id)?,
+                    heartbeat_ms: heartbeat("backend.can.heartbeat_ms", s.heartbeat_ms)?,
+                    sync: s.sync,
+                    calibration,
+                    armed: opts.arm,
+                },
+            })?
+        }
+    };
+    if !opts.arm {
+        eprintln!(
+            "note: backend {} is not armed: only the 0 V codes are sent (pass --arm to drive \
+             the amplifier)",
+            b.kind.as_str()
+        );
+    }
+    Ok(backend)
+}

@@ -1,0 +1,465 @@
+//! The far end of the wire, as `hil-sim` (and the SocketCAN test) plays it: a CiA 401
+//! analog-output module ([`CanOpenNode`]) and the serial D/A bridge ([`SerialBridge`]).
+//!
+//! Pure state machines: frames in, replies and [`PeerEvent`]s out, time passed in as
+//! nanoseconds of any monotonic clock. The same codecs as the controller's backends.
+
+use super::calibration::{Calibration, Channel};
+use super::canopen::{
+    self, COB_HEARTBEAT, CanFrame, CanOpenMessage, NmtCommand, NmtState, NodeId,
+    OBJ_ANALOG_OUTPUT_ERROR_MODE, OBJ_ANALOG_OUTPUT_ERROR_VALUE, OBJ_CONSUMER_HEARTBEAT_TIME,
+    SdoRequest, SdoResponse,
+};
+use super::serial_frame::{AckStatus, LinkState, NackReason, SerialFrame, SerialMessage};
+
+/// SDO abort code: object does not exist in the object dictionary.
+pub const ABORT_NO_OBJECT: u32 = 0x0602_0000;
+/// SDO abort code: client/server command specifier not valid or unknown.
+pub const ABORT_BAD_COMMAND: u32 = 0x0504_0001;
+
+/// Why the peer entered its safe state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SafeReason {
+    /// The controller's heartbeat (CANopen consumer heartbeat) stopped.
+    HeartbeatTimeout,
+    /// No valid frame from the controller for the bridge's timeout (serial).
+    Watchdog,
+    /// The controller asked for it (serial ZERO).
+    Commanded,
+}
+
+impl SafeReason {
+    /// Stable lower-case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SafeReason::HeartbeatTimeout => "heartbeat_timeout",
+            SafeReason::Watchdog => "watchdog",
+            SafeReason::Commanded => "commanded",
+        }
+    }
+}
+
+/// What the peer did with a frame (or on a timer).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PeerEvent {
+    /// New output codes applied.
+    Codes {
+        /// The frame's sequence number (serial protocol only).
+        seq: Option<u16>,
+        /// The codes now output (clamped into the DAC's range).
+        codes: [i32; 3],
+        /// At least one code was outside the DAC's range.
+        clamped: bool,
+    },
+    /// The safe state was applied: outputs at the error value (the 0 V codes).
+    SafeState {
+        /// Why.
+        reason: SafeReason,
+        /// Time since the last heartbeat / valid frame, ms.
+        since_last_ms: f64,
+    },
+    /// The watch resumed (heartbeat back, or HEARTBEAT active after a ZERO or a trip).
+    Recovered,
+    /// An NMT command addressed to this node.
+    Nmt(NmtCommand),
+    /// An SDO download: object, value, accepted.
+    Sdo {
+        /// Object index.
+        index: u16,
+        /// Subindex.
+        subindex: u8,
+        /// Value (little-endian bytes as u32).
+        value: u32,
+        /// Whether the object exists (else aborted).
+        accepted: bool,
+    },
+    /// A well-formed frame the peer does not act on (e.g. a PDO while not operational).
+    Ignored,
+}
+
+fn clamp_codes(cal: &Calibration, codes: [i32; 3]) -> ([i32; 3], bool) {
+    let mut clamped = false;
+    let out = Channel::ALL.map(|ch| {
+        let (lo, hi) = cal.channel(ch).code_range();
+        let c = codes[ch.index()];
+        if c < lo || c > hi {
+            clamped = true;
+        }
+        c.clamp(lo, hi)
+    });
+    (out, clamped)
+}
+
+/// A CiA 401 analog-output module with three INTEGER16 outputs (object 0x6411 via RPDO2),
+/// error value/mode (0x6444/0x6443) and a consumer heartbeat (0x1016 sub 1).
+#[derive(Debug, Clone)]
+pub struct CanOpenNode {
+    node: NodeId,
+    cal: Calibration,
+    state: NmtState,
+    error_value: [i32; 3],
+    error_mode: [u8; 3],
+    consumer: Option<(u8, u16)>,
+    last_hb_ns: Option<u64>,
+    tripped: bool,
+    codes: [i32; 3],
+}
+
+/// The result of one frame for a [`CanOpenNode`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NodeStep {
+    /// A frame to send back (SDO response).
+    pub reply: Option<CanFrame>,
+    /// What happened.
+    pub event: Option<PeerEvent>,
+}
+
+impl CanOpenNode {
+    /// A module in pre-operational state outputting the 0 V codes.
+    pub fn new(node: NodeId, cal: Calibration) -> Self {
+        let zero = Channel::ALL.map(|ch| cal.zero_code(ch));
+        Self {
+            node,
+            cal,
+            state: NmtState::PreOperational,
+            error_value: zero,
+            error_mode: [0; 3],
+            consumer: None,
+            last_hb_ns: None,
+            tripped: false,
+            codes: zero,
+        }
+    }
+
+    /// The node id.
+    pub fn node(&self) -> NodeId {
+        self.node
+    }
+
+    /// The NMT state.
+    pub fn state(&self) -> NmtState {
+        self.state
+    }
+
+    /// The codes currently output.
+    pub fn codes(&self) -> [i32; 3] {
+        self.codes
+    }
+
+    /// Whether the heartbeat watch has tripped (outputs at the error value).
+    pub fn is_tripped(&self) -> bool {
+        self.tripped
+    }
+
+    /// The consumer heartbeat (producer node, time ms), once configured.
+    pub fn consumer_heartbeat(&self) -> Option<(u8, u16)> {
+        self.consumer
+    }
+
+    fn apply_error_state(&mut self) {
+        for i in 0..3 {
+            if self.error_mode[i] == 1 {
+                self.codes[i] = self.error_value[i];
+            }
+        }
+    }
+
+    fn sdo(&mut self, request: SdoRequest) -> NodeStep {
+        let (resp, event) = match request {
+            SdoRequest::Download(d) => {
+                let v = d.data.as_u32();
+                let ok = match (d.index, d.subindex) {
+                    (OBJ_ANALOG_OUTPUT_ERROR_VALUE, s @ 1..=3) => {
+                        self.error_value[usize::from(s - 1)] = v as i32;
+                        true
+                    }
+                    (OBJ_ANALOG_OUTPUT_ERROR_MODE, s @ 1..=3) => {
+                        self.error_mode[usize::from(s - 1)] = v as u8;
+                        true
+                    }
+                    (OBJ_CONSUMER_HEARTBEAT_TIME, 1) => {
+                        let ms = (v & 0xFFFF) as u16;
+                        self.consumer = (ms > 0).then_some((((v >> 16) & 0x7F) as u8, ms));
+                        self.last_hb_ns = None;
+                        true
+                    }
+                    _ => false,
+                };
+                let resp = if ok {
+                    SdoResponse::DownloadAck {
+                        index: d.index,
+                        subindex: d.subindex,
+                    }
+                } else {
+                    SdoResponse::Abort {
+                        index: d.index,
+                        subindex: d.subindex,
+                        code: ABORT_NO_OBJECT,
+                    }
+                };
+                (
+                    resp,
+                    PeerEvent::Sdo {
+                        index: d.index,
+                        subindex: d.subindex,
+                        value: v,
+                        accepted: ok,
+                    },
+                )
+            }
+            SdoRequest::Other {
+                index, subindex, ..
+            } => (
+                SdoResponse::Abort {
+                    index,
+                    subindex,
+                    code: ABORT_BAD_COMMAND,
+                },
+                PeerEvent::Sdo {
+                    index,
+                    subindex,
+                    value: 0,
+                    accepted: false,
+                },
+            ),
+        };
+        NodeStep {
+            reply: Some(resp.encode(self.node)),
+            event: Some(event),
+        }
+    }
+
+    /// Handles one received frame at `now_ns`.
+    ///
+    /// # Errors
+    /// The codec's error for a malformed frame (count it; the node carries on).
+    pub fn on_frame(
+        &mut self,
+        frame: &CanFrame,
+        now_ns: u64,
+    ) -> Result<NodeStep, canopen::CanOpenError> {
+        let none = NodeStep {
+            reply: None,
+            event: Some(PeerEvent::Ignored),
+        };
+        Ok(match canopen::decode(frame)? {
+            CanOpenMessage::Nmt { command, target } if target.is_none_or(|t| t == self.node) => {
+                match command {
+                    NmtCommand::Start => self.state = NmtState::Operational,
+                    NmtCommand::Stop => self.state = NmtState::Stopped,
+                    NmtCommand::EnterPreOperational => self.state = NmtState::PreOperational,
+                    NmtCommand::ResetNode | NmtCommand::ResetCommunication => {
+                        *self = Self::new(self.node, self.cal);
+                    }
+                }
+                NodeStep {
+                    reply: None,
+                    event: Some(PeerEvent::Nmt(command)),
+                }
+            }
+            CanOpenMessage::SdoRequest { node, request } if node == self.node => self.sdo(request),
+            CanOpenMessage::Rpdo2 { node, codes } if node == self.node => {
+                if self.state != NmtState::Operational || self.tripped {
+                    return Ok(none);
+                }
+                let (c, clamped) = clamp_codes(&self.cal, codes.map(i32::from));
+                self.codes = c;
+                NodeStep {
+                    reply: None,
+                    event: Some(PeerEvent::Codes {
+                        seq: None,
+                        codes: c,
+                        clamped,
+                    }),
+                }
+            }
+            CanOpenMessage::Heartbeat { node, .. }
+                if self.consumer.is_some_and(|(p, _)| p == node.get()) =>
+            {
+                self.last_hb_ns = Some(now_ns);
+                if self.tripped {
+                    self.tripped = false;
+                    NodeStep {
+                        reply: None,
+                        event: Some(PeerEvent::Recovered),
+                    }
+                } else {
+                    NodeStep {
+                        reply: None,
+                        event: None,
+                    }
+                }
+            }
+            _ => none,
+        })
+    }
+
+    /// Runs the heartbeat watch at `now_ns`.
+    pub fn poll(&mut self, now_ns: u64) -> Option<PeerEvent> {
+        let (_, ms) = self.consumer?;
+        let last = self.last_hb_ns?;
+        let since_ns = now_ns.saturating_sub(last);
+        if !self.tripped && since_ns > u64::from(ms) * 1_000_000 {
+            self.tripped = true;
+            self.apply_error_state();
+            return Some(PeerEvent::SafeState {
+                reason: SafeReason::HeartbeatTimeout,
+                since_last_ms: since_ns as f64 * 1e-6,
+            });
+        }
+        None
+    }
+
+    /// The heartbeat COB-ID of the producer this node watches, once configured.
+    pub fn watched_cob(&self) -> Option<u16> {
+        self.consumer.map(|(p, _)| COB_HEARTBEAT + u16::from(p))
+    }
+}
+
+/// Why the serial bridge holds 0 V.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Latch {
+    None,
+    Zero,
+    Watchdog,
+}
+
+/// The serial D/A bridge of `docs/serial-protocol.md`.
+#[derive(Debug, Clone)]
+pub struct SerialBridge {
+    cal: Calibration,
+    timeout_ns: u64,
+    last_rx_ns: Option<u64>,
+    latch: Latch,
+    codes: [i32; 3],
+    zero: [i32; 3],
+    tx_seq: u16,
+}
+
+/// The result of one frame for a [`SerialBridge`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BridgeStep {
+    /// The frame to send back (ACK / NACK), sequence already assigned.
+    pub reply: Option<SerialFrame>,
+    /// What happened.
+    pub event: Option<PeerEvent>,
+}
+
+impl SerialBridge {
+    /// A bridge outputting the 0 V codes, whose watchdog trips after `timeout_ms` without a
+    /// valid frame (once a first frame was seen).
+    pub fn new(cal: Calibration, timeout_ms: u32) -> Self {
+        let zero = Channel::ALL.map(|ch| cal.zero_code(ch));
+        Self {
+            cal,
+            timeout_ns: u64::from(timeout_ms) * 1_000_000,
+            last_rx_ns: None,
+            latch: Latch::None,
+            codes: zero,
+            zero,
+            tx_seq: 0,
+        }
+    }
+
+    /// The codes currently output.
+    pub fn codes(&self) -> [i32; 3] {
+        self.codes
+    }
+
+    /// Whether the bridge holds 0 V (after ZERO or a watchdog trip).
+    pub fn is_safe(&self) -> bool {
+        self.latch != Latch::None
+    }
+
+    /// A frame from the bridge with its own next sequence number.
+    pub fn frame(&mut self, message: SerialMessage) -> SerialFrame {
+        let seq = self.tx_seq;
+        self.tx_seq = self.tx_seq.wrapping_add(1);
+        SerialFrame { seq, message }
+    }
+
+    /// Handles one valid frame at `now_ns`.
+    pub fn on_frame(&mut self, f: &SerialFrame, now_ns: u64) -> BridgeStep {
+        self.last_rx_ns = Some(now_ns);
+        let (reply, event) = match f.message {
+            SerialMessage::Set { words } => match self.latch {
+                Latch::Watchdog => (
+                    Some(SerialMessage::Nack {
+                        nacked_seq: f.seq,
+                        reason: NackReason::WatchdogTripped,
+                    }),
+                    Some(PeerEvent::Ignored),
+                ),
+                Latch::Zero => (
+                    Some(SerialMessage::Ack {
+                        acked_seq: f.seq,
+                        status: AckStatus::SafeState,
+                    }),
+                    Some(PeerEvent::Ignored),
+                ),
+                Latch::None => {
+                    let raw =
+                        Channel::ALL.map(|ch| self.cal.channel(ch).word_to_code(words[ch.index()]));
+                    let (codes, clamped) = clamp_codes(&self.cal, raw);
+                    self.codes = codes;
+                    (
+                        Some(SerialMessage::Ack {
+                            acked_seq: f.seq,
+                            status: if clamped {
+                                AckStatus::AppliedClamped
+                            } else {
+                                AckStatus::Applied
+                            },
+                        }),
+                        Some(PeerEvent::Codes {
+                            seq: Some(f.seq),
+                            codes,
+                            clamped,
+                        }),
+                    )
+                }
+            },
+            SerialMessage::Zero => {
+                self.codes = self.zero;
+                self.latch = Latch::Zero;
+                (
+                    Some(SerialMessage::Ack {
+                        acked_seq: f.seq,
+                        status: AckStatus::SafeState,
+                    }),
+                    Some(PeerEvent::SafeState {
+                        reason: SafeReason::Commanded,
+                        since_last_ms: 0.0,
+                    }),
+                )
+            }
+            SerialMessage::Heartbeat {
+                state: LinkState::Active,
+            } if self.latch != Latch::None => {
+                self.latch = Latch::None;
+                (None, Some(PeerEvent::Recovered))
+            }
+            SerialMessage::Heartbeat { .. } => (None, None),
+            _ => (None, Some(PeerEvent::Ignored)),
+        };
+        BridgeStep {
+            reply: reply.map(|m| self.frame(m)),
+            event,
+        }
+    }
+
+    /// Runs the watchdog at `now_ns`.
+    pub fn poll(&mut self, now_ns: u64) -> Option<PeerEvent> {
+        let last = self.last_rx_ns?;
+        let since = now_ns.saturating_sub(last);
+        if self.latch == Latch::None && since > self.timeout_ns {
+            self.latch = Latch::Watchdog;
+            self.codes = self.zero;
+            return Some(PeerEvent::SafeState {
+                reason: SafeReason::Watchdog,
+                since_last_ms: since as f64 * 1e-6,
+            });
+        }
+        None
+    }
+}

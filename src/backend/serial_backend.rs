@@ -1,0 +1,325 @@
+//! The `serial` backend: the binary protocol of `docs/serial-protocol.md`
+//! ([`super::serial_frame`]) to a microcontroller D/A bridge (or `hil-sim --protocol serial`).
+//!
+//! Start-up (in the I/O thread, the constructor waits for it): ZERO, which the bridge must
+//! answer with ACK (status safe) within the acknowledgement timeout (three tries), then a
+//! HEARTBEAT (active). Running: every queued code set becomes a SET frame whose sequence
+//! number is the one logged on `/dac/write`; at most [`WINDOW`] SETs are unacknowledged;
+//! an ACK acknowledges its SET and every earlier one (a frame lost to a CRC error is
+//! covered by the next ACK); a NACK is a `Protocol` error; no ACK for
+//! [`ack_timeout`] is a `Timeout`; the port vanishing is `Disconnected`. HEARTBEAT (active)
+//! every `heartbeat_ms` while the tick is alive. FEEDBACK frames become `/shell/measured`.
+
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use super::calibration::{Calibration, Channel};
+use super::canopen::FeedbackCodes;
+use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, calibration_text};
+use super::serial_frame::{AckStatus, LinkState, SerialFrame, SerialFrameDecoder, SerialMessage};
+use super::transport_serial::{SerialIo, io_kind};
+use super::{BackendError, BackendNotice, ErrorKind, MeasuredSample};
+
+const NAME: &str = "serial";
+
+/// An ACK (status) or NACK (text) for a sequence number.
+type Answer = (u16, Result<AckStatus, String>);
+
+/// Settings of the serial backend (from `[backend.serial]`, `--port`, `--arm`).
+#[derive(Debug, Clone)]
+pub struct SerialSettings {
+    /// Serial device.
+    pub port: String,
+    /// Baud rate.
+    pub baud: u32,
+    /// Heartbeat period, ms.
+    pub heartbeat_ms: u32,
+    /// The validated calibration.
+    pub calibration: Calibration,
+    /// Output the commanded voltages (else only the 0 V codes).
+    pub armed: bool,
+}
+
+/// Opens the port, runs the start-up handshake and starts the I/O thread.
+///
+/// # Errors
+/// `Disconnected` if the port cannot be opened, `Timeout` if the bridge does not answer,
+/// `Protocol` if it answers wrongly.
+pub fn open(s: &SerialSettings) -> Result<HwBackend, BackendError> {
+    let io = SerialIo::open(NAME, &s.port, s.baud)?;
+    let shared = Shared::new();
+    let (tx, rx) = mpsc::channel();
+    let sh = Arc::clone(&shared);
+    let cal = s.calibration;
+    let hb = Duration::from_millis(u64::from(s.heartbeat_ms));
+    let thread = std::thread::Builder::new()
+        .name("serial-io".into())
+        .spawn(move || {
+            let mut link = Link::new(io, sh, cal, hb);
+            let r = link.handshake();
+            let ok = r.is_ok();
+            let _ = tx.send(r);
+            if ok {
+                link.run();
+            }
+            link.shared.exited.store(true, Ordering::SeqCst);
+        })
+        .map_err(|e| BackendError::new(ErrorKind::Other, NAME, e))?;
+    let started = rx.recv_timeout(Duration::from_secs(5)).unwrap_or_else(|_| {
+        Err(BackendError::new(
+            ErrorKind::Timeout,
+            NAME,
+            "start-up did not finish",
+        ))
+    });
+    if let Err(e) = started {
+        shared.stop.store(true, Ordering::SeqCst);
+        let _ = thread.join();
+        return Err(e);
+    }
+    let text = calibration_text(NAME, &cal);
+    eprint!("{text}");
+    let notices = vec![BackendNotice::Info(format!(
+        "serial bridge on {} answered the start-up handshake; {}",
+        s.port,
+        text.trim_end().replace('\n', "; ")
+    ))];
+    Ok(HwBackend::new(NAME, shared, thread, cal, s.armed, notices))
+}
+
+struct Link {
+    io: SerialIo,
+    shared: Arc<Shared>,
+    cal: Calibration,
+    dec: SerialFrameDecoder,
+    hb: Every,
+    hb_period: Duration,
+    ack_timeout: Duration,
+    in_flight: Vec<(u16, Instant)>,
+    last_rx: Instant,
+    safe_handled: u64,
+}
+
+impl Link {
+    fn new(io: SerialIo, shared: Arc<Shared>, cal: Calibration, hb: Duration) -> Self {
+        let ms = hb.as_millis() as u32;
+        Self {
+            io,
+            shared,
+            cal,
+            dec: SerialFrameDecoder::new(),
+            hb: Every::new(hb),
+            hb_period: hb,
+            ack_timeout: ack_timeout(ms),
+            in_flight: Vec::with_capacity(WINDOW + 1),
+            last_rx: Instant::now(),
+            safe_handled: 0,
+        }
+    }
+
+    fn send(&mut self, message: SerialMessage, seq: u16) -> Result<(), BackendError> {
+        let f = SerialFrame { seq, message }.encode();
+        self.io.write_all(f.as_bytes()).map_err(|e| {
+            BackendError::new(
+                io_kind(&e),
+                NAME,
+                format!("write to {}: {e}", self.io.path()),
+            )
+        })?;
+        self.shared.frames_sent.fetch_add(1, Ordering::Relaxed);
+        Ok(())
+    }
+
+    /// Reads and handles input for up to `timeout`; returns acknowledgements seen.
+    fn pump(
+        &mut self,
+        timeout: Duration,
+    ) -> Result<Vec<Answer>, BackendError> {
+        let mut buf = [0u8; 256];
+        let n = self.io.read_timeout(&mut buf, timeout).map_err(|e| {
+            let kind = match io_kind(&e) {
+                ErrorKind::Timeout => ErrorKind::Other,
+                k => k,
+            };
+            BackendError::new(kind, NAME, format!("read from {}: {e}", self.io.path()))
+        })?;
+        let mut acks = Vec::new();
+        if n == 0 {
+            if self.last_rx.elapsed() > Duration::from_millis(20) {
+                while self.dec.on_idle().is_some() {
+                    self.shared.bad_input.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            return Ok(acks);
+        }
+        self.last_rx = Instant::now();
+        self.dec.push(&buf[..n]);
+        while let Some(r) = self.dec.next_frame() {
+            match r {
+                Ok(f) => match f.message {
+                    SerialMessage::Ack { acked_seq, status } => acks.push((acked_seq, Ok(status))),
+                    SerialMessage::Nack { nacked_seq, reason } => acks.push((
+                        nacked_seq,
+                        Err(format!("NACK for seq {nacked_seq}: {reason:?}")),
+                    )),
+                    SerialMessage::Feedback(codes) => self.feedback(codes),
+                    SerialMessage::Heartbeat { .. } => {}
+                    SerialMessage::Set { .. } | SerialMessage::Zero => {
+                        self.shared.bad_input.fetch_add(1, Ordering::Relaxed);
+                    }
+                },
+                Err(_) => {
+                    self.shared.bad_input.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        }
+        Ok(acks)
+    }
+
+    fn feedback(&self, codes: FeedbackCodes) {
+        let f = codes.to_feedback();
+        self.shared.publish_feedback(MeasuredSample {
+            theta_rad: f.theta_rad,
+            phi_rad: f.phi_rad,
+            w_a_m: f.w_a_m,
+        });
+    }
+
+    /// Sends ZERO and waits for its ACK (safe); three tries.
+    fn zero_and_wait(&mut self) -> Result<(), BackendError> {
+        for _ in 0..3 {
+            let seq = self.shared.next_seq();
+            self.send(SerialMessage::Zero, seq)?;
+            let t0 = Instant::now();
+            while t0.elapsed() < self.ack_timeout {
+                for (s, r) in self.pump(Duration::from_millis(2))? {
+                    if s == seq {
+                        return match r {
+                            Ok(_) => Ok(()),
+                            Err(t) => Err(BackendError::new(ErrorKind::Protocol, NAME, t)),
+                        };
+                    }
+                }
+            }
+        }
+        Err(BackendError::new(
+            ErrorKind::Timeout,
+            NAME,
+            format!(
+                "no ACK to ZERO from the bridge on {} within {} ms (3 tries)",
+                self.io.path(),
+                self.ack_timeout.as_millis()
+            ),
+        ))
+    }
+
+    fn handshake(&mut self) -> Result<(), BackendError> {
+        self.zero_and_wait()?;
+        let seq = self.shared.next_seq();
+        self.send(
+            SerialMessage::Heartbeat {
+                state: LinkState::Active,
+            },
+            seq,
+        )?;
+        let _ = self.cal;
+        Ok(())
+    }
+
+    fn run(&mut self) {
+        if let Err(e) = self.run_inner() {
+            let gone = e.kind == ErrorKind::Disconnected;
+            self.shared.fail(e.kind, e.source.to_string());
+            if !gone {
+                self.degraded();
+            }
+        }
+    }
+
+    /// After a latched error: no more SETs or heartbeats, but the safe state is still tried.
+    fn degraded(&mut self) {
+        while !self.shared.stop.load(Ordering::SeqCst) {
+            let req = self.shared.safe_req.load(Ordering::SeqCst);
+            if req > self.safe_handled {
+                self.safe_handled = req;
+                match self.zero_and_wait() {
+                    Ok(()) => self.shared.safe_done.store(req, Ordering::SeqCst),
+                    Err(e) if e.kind == ErrorKind::Disconnected => return,
+                    Err(_) => {}
+                }
+            }
+            if let Err(e) = self.pump(Duration::from_millis(1))
+                && e.kind == ErrorKind::Disconnected
+            {
+                return;
+            }
+        }
+    }
+
+    fn run_inner(&mut self) -> Result<(), BackendError> {
+        let words = |cal: &Calibration, codes: [i32; 3]| {
+            Channel::ALL.map(|ch| cal.channel(ch).code_to_word(codes[ch.index()]))
+        };
+        while !self.shared.stop.load(Ordering::SeqCst) {
+            let now = Instant::now();
+            let req = self.shared.safe_req.load(Ordering::SeqCst);
+            if req > self.safe_handled {
+                self.in_flight.clear();
+                self.zero_and_wait()?;
+                self.safe_handled = req;
+                self.shared.safe_done.store(req, Ordering::SeqCst);
+                continue;
+            }
+            while self.in_flight.len() < WINDOW {
+                let Some(TxCodes { seq, codes }) = self.shared.queue.pop() else {
+                    break;
+                };
+                self.send(
+                    SerialMessage::Set {
+                        words: words(&self.cal, codes),
+                    },
+                    seq,
+                )?;
+                self.in_flight.push((seq, Instant::now()));
+            }
+            if self.hb.due(now) && self.shared.tick_alive(2 * self.hb_period) {
+                let seq = self.shared.next_seq();
+                self.send(
+                    SerialMessage::Heartbeat {
+                        state: LinkState::Active,
+                    },
+                    seq,
+                )?;
+            }
+            let wait = if self.shared.queue.is_empty() || self.in_flight.len() >= WINDOW {
+                Duration::from_millis(1)
+            } else {
+                Duration::ZERO
+            };
+            for (seq, r) in self.pump(wait)? {
+                if let Err(t) = r {
+                    return Err(BackendError::new(ErrorKind::Protocol, NAME, t));
+                }
+                if let Some(i) = self.in_flight.iter().position(|(s, _)| *s == seq) {
+                    self.in_flight.drain(..=i);
+                    self.shared.acks.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            if let Some((seq, t)) = self.in_flight.first()
+                && t.elapsed() > self.ack_timeout
+            {
+                return Err(BackendError::new(
+                    ErrorKind::Timeout,
+                    NAME,
+                    format!(
+                        "no ACK for SET seq {seq} within {} ms",
+                        self.ack_timeout.as_millis()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,136 @@
+//! A serial port for the I/O threads (`serial` and `slcan` backends): opened and configured
+//! with `serialport` (raw 8N1, no flow control, exclusive), read with `poll(2)` and a short
+//! timeout so that a vanished device (USB unplugged, pseudo-terminal master closed) is seen
+//! as `POLLHUP`/`EIO` and reported as [`ErrorKind::Disconnected`].
+
+use std::io::{self, Write};
+use std::os::fd::AsRawFd;
+use std::time::Duration;
+
+use super::{BackendError, ErrorKind};
+
+/// An open serial device.
+pub struct SerialIo {
+    port: serialport::TTYPort,
+    path: String,
+}
+
+impl std::fmt::Debug for SerialIo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SerialIo")
+            .field("path", &self.path)
+            .finish()
+    }
+}
+
+/// Maps an I/O error of the port to a backend error kind.
+pub fn io_kind(e: &io::Error) -> ErrorKind {
+    match e.kind() {
+        io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock => ErrorKind::Timeout,
+        io::ErrorKind::NotFound
+        | io::ErrorKind::BrokenPipe
+        | io::ErrorKind::UnexpectedEof
+        | io::ErrorKind::NotConnected => ErrorKind::Disconnected,
+        _ => match e.raw_os_error() {
+            Some(libc::EIO) | Some(libc::ENXIO) | Some(libc::ENODEV) | Some(libc::EBADF) => {
+                ErrorKind::Disconnected
+            }
+            _ => ErrorKind::Other,
+        },
+    }
+}
+
+impl SerialIo {
+    /// Opens `path` at `baud` (raw mode) and discards anything pending.
+    ///
+    /// # Errors
+    /// `Disconnected` if the device does not exist or cannot be opened.
+    pub fn open(backend: &'static str, path: &str, baud: u32) -> Result<Self, BackendError> {
+        let port = serialport::new(path, baud)
+            .timeout(Duration::from_millis(100))
+            .open_native()
+            .map_err(|e| {
+                BackendError::new(
+                    ErrorKind::Disconnected,
+                    backend,
+                    format!("cannot open serial port {path}: {e}"),
+                )
+            })?;
+        let io = Self {
+            port,
+            path: path.to_owned(),
+        };
+        // Best effort: a pseudo-terminal may not support every flush.
+        let _ = serialport::SerialPort::clear(&io.port, serialport::ClearBuffer::All);
+        Ok(io)
+    }
+
+    /// The device path.
+    pub fn path(&self) -> &str {
+        &self.path
+    }
+
+    /// Writes all of `bytes` (the port's own write timeout applies).
+    ///
+    /// # Errors
+    /// The I/O error (see [`io_kind`]).
+    pub fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.port.write_all(bytes)
+    }
+
+    /// Reads what is available within `timeout` (`Ok(0)`: nothing arrived).
+    ///
+    /// # Errors
+    /// `UnexpectedEof` when the other end hung up, else the I/O error.
+    pub fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        poll_read(self.port.as_raw_fd(), buf, timeout)
+    }
+}
+
+/// `poll` then `read` on a raw descriptor: `Ok(0)` on timeout, `UnexpectedEof` on hang-up.
+///
+/// # Errors
+/// The I/O error; a hang-up without data is `UnexpectedEof`.
+pub fn poll_read(fd: i32, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+    let mut pfd = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    let ms = timeout.as_millis().min(i32::MAX as u128) as i32;
+    // SAFETY: one valid pollfd, count 1.
+    let n = unsafe { libc::poll(&mut pfd, 1, ms) };
+    if n < 0 {
+        let e = io::Error::last_os_error();
+        return if e.kind() == io::ErrorKind::Interrupted {
+            Ok(0)
+        } else {
+            Err(e)
+        };
+    }
+    if n == 0 {
+        return Ok(0);
+    }
+    if pfd.revents & libc::POLLIN != 0 {
+        // SAFETY: buf is valid for buf.len() bytes.
+        let r = unsafe { libc::read(fd, buf.as_mut_ptr().cast(), buf.len()) };
+        if r > 0 {
+            return Ok(r as usize);
+        }
+        if r == 0 {
+            return Err(io::Error::new(io::ErrorKind::UnexpectedEof, "end of file"));
+        }
+        let e = io::Error::last_os_error();
+        return match e.kind() {
+            io::ErrorKind::Interrupted | io::ErrorKind::WouldBlock => Ok(0),
+            _ => Err(e),
+        };
+    }
+    if pfd.revents & (libc::POLLHUP | libc::POLLERR | libc::POLLNVAL) != 0 {
+        return Err(io::Error::new(
+            io::ErrorKind::UnexpectedEof,
+            "the other end hung up",
+        ));
+    }
+    Ok(0)
+}
