@@ -1,0 +1,227 @@
+//! Helpers of the hardware-in-the-loop tests: the `hil-sim` binary, a running `hil-sim` with
+//! its stdout lines, MCAP reading.
+//!
+//! Locating `hil-sim`: cargo exposes `CARGO_BIN_EXE_<name>` only for binaries of the package
+//! under test, and `hil-sim` is another workspace member. So the first test that needs it
+//! runs `$CARGO build -p hil-sim --profile test --message-format=json` (the `test` profile
+//! reuses the `precess` library already built for these tests; cargo releases its build
+//! lock before it runs tests) and takes the path from the `executable` field. The same
+//! target directory and environment as the running `cargo test` are used.
+
+#![allow(dead_code)]
+
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
+use std::sync::{Mutex, MutexGuard, OnceLock};
+use std::time::{Duration, Instant};
+
+/// The tests share 2 cores with real-time loops: one at a time.
+pub fn serial_guard() -> MutexGuard<'static, ()> {
+    static M: Mutex<()> = Mutex::new(());
+    M.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Path of the `hil-sim` binary (built on first use).
+pub fn hil_sim_bin() -> PathBuf {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| {
+        let out = Command::new(env!("CARGO"))
+            .args([
+                "build",
+                "-p",
+                "hil-sim",
+                "--bin",
+                "hil-sim",
+                "--profile",
+                "test",
+                "--message-format=json",
+            ])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stderr(Stdio::inherit())
+            .output()
+            .expect("run cargo build -p hil-sim");
+        assert!(out.status.success(), "cargo build -p hil-sim failed");
+        String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .filter_map(|v| v.get("executable")?.as_str().map(PathBuf::from))
+            .next_back()
+            .expect("cargo reported no hil-sim executable")
+    })
+    .clone()
+}
+
+/// A fresh scratch directory.
+pub fn scratch(test: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join("hil_tests")
+        .join(format!("{test}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A running `hil-sim --pty` and its stdout lines.
+pub struct HilSim {
+    /// The process.
+    pub child: Child,
+    /// The pseudo-terminal path (first stdout line).
+    pub port: String,
+    lines: Receiver<(Instant, String)>,
+    /// Every line seen so far.
+    pub seen: Vec<(Instant, String)>,
+}
+
+impl HilSim {
+    /// Starts `hil-sim --pty --protocol P [--log LOG] CONFIG`.
+    pub fn start(protocol: &str, config: &str, log: Option<&Path>) -> Self {
+        let mut cmd = Command::new(hil_sim_bin());
+        cmd.args(["--pty", "--protocol", protocol]);
+        if let Some(l) = log {
+            cmd.arg("--log").arg(l);
+        }
+        cmd.arg(config)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit());
+        let mut child = cmd.spawn().expect("spawn hil-sim");
+        let stdout = child.stdout.take().unwrap();
+        let (tx, rx) = channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines() {
+                let Ok(line) = line else { break };
+                if tx.send((Instant::now(), line)).is_err() {
+                    break;
+                }
+            }
+        });
+        let (_, port) = rx
+            .recv_timeout(Duration::from_secs(10))
+            .expect("hil-sim printed no pseudo-terminal path");
+        assert!(
+            port.starts_with("/dev/"),
+            "first line is not a path: {port:?}"
+        );
+        Self {
+            child,
+            port,
+            lines: rx,
+            seen: Vec::new(),
+        }
+    }
+
+    /// Waits for a line satisfying `pred` (also among lines already seen after `since`).
+    pub fn wait_for(
+        &mut self,
+        since: Instant,
+        timeout: Duration,
+        pred: impl Fn(&str) -> bool,
+    ) -> Option<(Instant, String)> {
+        if let Some(l) = self.seen.iter().find(|(t, l)| *t >= since && pred(l)) {
+            return Some(l.clone());
+        }
+        let end = Instant::now() + timeout;
+        loop {
+            let left = end.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok(l) => {
+                    self.seen.push(l.clone());
+                    if l.0 >= since && pred(&l.1) {
+                        return Some(l);
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) | Err(RecvTimeoutError::Disconnected) => {
+                    return None;
+                }
+            }
+        }
+    }
+
+    /// SIGTERM, then the exit status.
+    pub fn stop(mut self) -> std::process::ExitStatus {
+        // SAFETY: signalling our own child.
+        unsafe {
+            libc::kill(self.child.id() as i32, libc::SIGTERM);
+        }
+        let end = Instant::now() + Duration::from_secs(10);
+        loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                return s;
+            }
+            assert!(Instant::now() < end, "hil-sim did not stop on SIGTERM");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for HilSim {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// `precess run CONFIG --port P --arm --no-realtime --duration D --log LOG`.
+pub fn controller(config: &str, port: &str, duration_s: f64, log: &Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_precess"));
+    c.args([
+        "run",
+        config,
+        "--port",
+        port,
+        "--arm",
+        "--no-realtime",
+        "--duration",
+    ])
+    .arg(duration_s.to_string())
+    .arg("--log")
+    .arg(log)
+    .current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+/// Waits for a child with a timeout (kills it on timeout).
+pub fn wait_with_timeout(child: &mut Child, timeout: Duration) -> Option<std::process::ExitStatus> {
+    let end = Instant::now() + timeout;
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return Some(s);
+        }
+        if Instant::now() > end {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Every message of an MCAP file (streaming reader: also a killed run's), by topic, as JSON.
+pub fn read_mcap(path: &Path) -> HashMap<String, Vec<serde_json::Value>> {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
+    let mut out: HashMap<String, Vec<serde_json::Value>> = HashMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let Ok(m) = m else { break };
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        out.entry(m.channel.topic.clone()).or_default().push(v);
+    }
+    out
+}
+
+/// Opens the pseudo-terminal slave like a misbehaving peer would (raw, no controlling tty).
+pub fn open_raw(path: &str) -> std::fs::File {
+    use std::os::unix::fs::OpenOptionsExt;
+    let f = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .custom_flags(libc::O_NOCTTY | libc::O_NONBLOCK)
+        .open(path)
+        .unwrap_or_else(|e| panic!("open {path}: {e}"));
+    let mut t = nix::sys::termios::tcgetattr(&f).unwrap();
+    nix::sys::termios::cfmakeraw(&mut t);
+    nix::sys::termios::tcsetattr(&f, nix::sys::termios::SetArg::TCSANOW, &t).unwrap();
+    f
+}
