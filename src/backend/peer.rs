@@ -463,3 +463,158 @@ impl SerialBridge {
         None
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::calibration::{ChannelCalibration, DacEncoding};
+    use crate::backend::canopen::{
+        StartupConfig, encode_heartbeat, encode_nmt, encode_rpdo2, startup_sdos,
+    };
+
+    fn cal() -> Calibration {
+        let c = ChannelCalibration {
+            amp_gain_v_per_v: 200.0,
+            amp_offset_v: 0.0,
+            dac_min_v: -10.0,
+            dac_max_v: 10.0,
+            dac_bits: 16,
+            encoding: DacEncoding::TwosComplement,
+        };
+        Calibration::new([c; 3]).unwrap()
+    }
+
+    const MS: u64 = 1_000_000;
+
+    #[test]
+    fn node_startup_pdo_and_heartbeat_watch() {
+        let module = NodeId::new(3).unwrap();
+        let ctl = NodeId::new(127).unwrap();
+        let mut n = CanOpenNode::new(module, cal());
+        let sdos = startup_sdos(&StartupConfig {
+            module,
+            controller: ctl,
+            heartbeat_period_ms: 100,
+            zero_codes: [0; 3],
+        })
+        .unwrap();
+        for s in &sdos {
+            let step = n.on_frame(&s.encode(), 0).unwrap();
+            s.check_response(&step.reply.unwrap()).unwrap();
+        }
+        assert_eq!(n.consumer_heartbeat(), Some((127, 200)));
+        // Not operational yet: PDO ignored.
+        let pdo = encode_rpdo2(module, [100, 200, 300]);
+        assert_eq!(n.on_frame(&pdo, 0).unwrap().event, Some(PeerEvent::Ignored));
+        n.on_frame(&encode_nmt(NmtCommand::Start, Some(module)), 0)
+            .unwrap();
+        let ev = n.on_frame(&pdo, 0).unwrap().event;
+        assert!(matches!(
+            ev,
+            Some(PeerEvent::Codes {
+                codes: [100, 200, 300],
+                ..
+            })
+        ));
+        let hb = encode_heartbeat(ctl, NmtState::Operational);
+        n.on_frame(&hb, 10 * MS).unwrap();
+        assert_eq!(n.poll(200 * MS), None);
+        let ev = n.poll(211 * MS);
+        assert!(matches!(
+            ev,
+            Some(PeerEvent::SafeState {
+                reason: SafeReason::HeartbeatTimeout,
+                ..
+            })
+        ));
+        assert_eq!(n.codes(), [0; 3]);
+        assert_eq!(
+            n.on_frame(&pdo, 212 * MS).unwrap().event,
+            Some(PeerEvent::Ignored)
+        );
+        assert_eq!(
+            n.on_frame(&hb, 300 * MS).unwrap().event,
+            Some(PeerEvent::Recovered)
+        );
+    }
+
+    #[test]
+    fn node_aborts_unknown_objects() {
+        let module = NodeId::new(3).unwrap();
+        let mut n = CanOpenNode::new(module, cal());
+        let d = canopen::SdoDownload {
+            node: module,
+            index: 0x2000,
+            subindex: 1,
+            data: canopen::SdoData::u8(1),
+        };
+        let step = n.on_frame(&d.encode(), 0).unwrap();
+        let e = d.check_response(&step.reply.unwrap()).unwrap_err();
+        assert!(matches!(
+            e,
+            canopen::CanOpenError::SdoAbort {
+                code: ABORT_NO_OBJECT,
+                ..
+            }
+        ));
+    }
+
+    #[test]
+    fn bridge_acks_sets_zero_and_watchdog() {
+        let mut b = SerialBridge::new(cal(), 200);
+        let set = |seq, w: [u16; 3]| SerialFrame {
+            seq,
+            message: SerialMessage::Set { words: w },
+        };
+        let step = b.on_frame(&set(1, [10, 0xFFFF, 0]), 0);
+        assert_eq!(
+            step.reply.unwrap().message,
+            SerialMessage::Ack {
+                acked_seq: 1,
+                status: AckStatus::Applied
+            }
+        );
+        assert_eq!(b.codes(), [10, -1, 0]);
+        assert_eq!(b.poll(150 * MS), None);
+        assert!(matches!(
+            b.poll(201 * MS),
+            Some(PeerEvent::SafeState {
+                reason: SafeReason::Watchdog,
+                ..
+            })
+        ));
+        assert_eq!(b.codes(), [0; 3]);
+        let step = b.on_frame(&set(2, [5, 5, 5]), 210 * MS);
+        assert!(matches!(
+            step.reply.unwrap().message,
+            SerialMessage::Nack {
+                nacked_seq: 2,
+                reason: NackReason::WatchdogTripped
+            }
+        ));
+        let hb = SerialFrame {
+            seq: 3,
+            message: SerialMessage::Heartbeat {
+                state: LinkState::Active,
+            },
+        };
+        assert_eq!(b.on_frame(&hb, 220 * MS).event, Some(PeerEvent::Recovered));
+        b.on_frame(&set(4, [5, 5, 5]), 230 * MS);
+        assert_eq!(b.codes(), [5; 3]);
+        let step = b.on_frame(
+            &SerialFrame {
+                seq: 5,
+                message: SerialMessage::Zero,
+            },
+            240 * MS,
+        );
+        assert_eq!(b.codes(), [0; 3]);
+        assert!(matches!(
+            step.reply.unwrap().message,
+            SerialMessage::Ack {
+                status: AckStatus::SafeState,
+                ..
+            }
+        ));
+    }
+}

@@ -133,10 +133,7 @@ impl Link {
     }
 
     /// Reads and handles input for up to `timeout`; returns acknowledgements seen.
-    fn pump(
-        &mut self,
-        timeout: Duration,
-    ) -> Result<Vec<Answer>, BackendError> {
+    fn pump(&mut self, timeout: Duration) -> Result<Vec<Answer>, BackendError> {
         let mut buf = [0u8; 256];
         let n = self.io.read_timeout(&mut buf, timeout).map_err(|e| {
             let kind = match io_kind(&e) {

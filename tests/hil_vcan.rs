@@ -1,0 +1,215 @@
+//! The `can` backend on a real SocketCAN interface (`vcan0`), against the CiA 401 module
+//! of `precess::backend::peer` running on a second socket in a thread (what `hil-sim --can`
+//! runs). Needs kernel CAN: behind the `vcan-tests` feature; `tests/vcan/run.sh` runs it in
+//! a small VM (`ip link add dev vcan0 type vcan; ip link set up vcan0`).
+#![cfg(feature = "vcan-tests")]
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use precess::backend::can_backend::{self, CanLink, CanOpenParams, CanSettings};
+use precess::backend::canopen::{FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback};
+use precess::backend::factory::calibration_from;
+use precess::backend::peer::{CanOpenNode, PeerEvent, SafeReason};
+use precess::backend::transport_socketcan::SocketCanLink;
+use precess::backend::{DacBackend, ErrorKind, Telemetry};
+use precess::config::CalibrationConfig;
+
+const IFACE: &str = "vcan0";
+
+fn cal() -> precess::backend::calibration::Calibration {
+    calibration_from(&CalibrationConfig {
+        gain_v_per_v: [200.0; 3],
+        offset_v: [0.0; 3],
+        dac_bits: 16,
+        dac_min_v: -10.0,
+        dac_max_v: 10.0,
+    })
+    .unwrap()
+}
+
+fn guard() -> std::sync::MutexGuard<'static, ()> {
+    static M: Mutex<()> = Mutex::new(());
+    M.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The module on its own socket, recording what it did.
+struct Module {
+    stop: Arc<AtomicBool>,
+    events: Arc<Mutex<Vec<(Instant, PeerEvent)>>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Module {
+    fn start(node: NodeId) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let events = Arc::new(Mutex::new(Vec::new()));
+        let (s, e) = (Arc::clone(&stop), Arc::clone(&events));
+        let thread = std::thread::spawn(move || {
+            let mut link = SocketCanLink::open(IFACE).expect("open vcan0 (module side)");
+            let mut m = CanOpenNode::new(node, cal());
+            let t0 = Instant::now();
+            let mut next_fb = Duration::ZERO;
+            while !s.load(Ordering::SeqCst) {
+                let now = t0.elapsed().as_nanos() as u64;
+                if let Ok(Some(f)) = link.recv(Duration::from_millis(1))
+                    && let Ok(step) = m.on_frame(&f, now)
+                {
+                    if let Some(r) = step.reply {
+                        link.send(&r).unwrap();
+                    }
+                    if let Some(ev) = step.event {
+                        e.lock().unwrap().push((Instant::now(), ev));
+                    }
+                }
+                if let Some(ev) = m.poll(t0.elapsed().as_nanos() as u64) {
+                    e.lock().unwrap().push((Instant::now(), ev));
+                }
+                if m.state() == NmtState::Operational && t0.elapsed() >= next_fb {
+                    next_fb = t0.elapsed() + Duration::from_millis(20);
+                    let codes = FeedbackCodes {
+                        theta_code: 0x8000,
+                        phi_code: 1234,
+                        w_a_code: -56,
+                    };
+                    link.send(&encode_tpdo1_feedback(node, codes)).unwrap();
+                }
+            }
+        });
+        Self {
+            stop,
+            events,
+            thread: Some(thread),
+        }
+    }
+
+    fn events(&self) -> Vec<(Instant, PeerEvent)> {
+        self.events.lock().unwrap().clone()
+    }
+}
+
+impl Drop for Module {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn settings(node: NodeId) -> CanSettings {
+    CanSettings {
+        interface: IFACE.into(),
+        params: CanOpenParams {
+            node,
+            heartbeat_ms: 50,
+            sync: true,
+            calibration: cal(),
+            armed: true,
+        },
+    }
+}
+
+#[test]
+fn vcan_startup_pdos_feedback_and_heartbeat_loss() {
+    let _g = guard();
+    let node = NodeId::new(5).unwrap();
+    let module = Module::start(node);
+    std::thread::sleep(Duration::from_millis(50));
+    let mut b = can_backend::open(&settings(node)).expect("start-up against the module");
+
+    // Start-up: 7 SDOs acknowledged, then NMT start.
+    let ev = module.events();
+    let sdos = ev
+        .iter()
+        .filter(|(_, e)| matches!(e, PeerEvent::Sdo { accepted: true, .. }))
+        .count();
+    assert_eq!(sdos, 7, "{ev:?}");
+    assert!(
+        ev.iter().any(|(_, e)| matches!(
+            e,
+            PeerEvent::Nmt(precess::backend::canopen::NmtCommand::Start)
+        )),
+        "{ev:?}"
+    );
+
+    // RPDO2: the quantised codes arrive; TPDO1 feedback comes back.
+    let volts = [750.0, -100.0, 1499.0];
+    let want = cal().volts_to_codes(volts).map(|c| c.code);
+    let mut measured = 0;
+    for tick in 0..300 {
+        b.write_volts(tick, volts).unwrap();
+        if let Telemetry::Measured(m) = b.telemetry() {
+            measured += 1;
+            assert!((m.phi_rad - 0.1234).abs() < 1e-9, "{m:?}");
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    std::thread::sleep(Duration::from_millis(20));
+    let got: Vec<[i32; 3]> = module
+        .events()
+        .iter()
+        .filter_map(|(_, e)| match e {
+            PeerEvent::Codes { codes, .. } => Some(*codes),
+            _ => None,
+        })
+        .collect();
+    assert!(got.len() > 100, "{} RPDO2 frames", got.len());
+    assert_eq!(*got.last().unwrap(), want);
+    assert!(measured >= 5, "{measured} feedback samples");
+
+    // Heartbeat loss: the tick stops writing, the backend stops its heartbeat (gated on tick
+    // liveness), the module trips after 2 × 50 ms and outputs the 0 V codes.
+    let t_stop = Instant::now();
+    std::thread::sleep(Duration::from_millis(600));
+    let trip = module
+        .events()
+        .into_iter()
+        .find(|(_, e)| {
+            matches!(
+                e,
+                PeerEvent::SafeState {
+                    reason: SafeReason::HeartbeatTimeout,
+                    ..
+                }
+            )
+        })
+        .expect("the module did not trip on heartbeat loss");
+    assert!(
+        trip.0 - t_stop < Duration::from_millis(400),
+        "{:?}",
+        trip.0 - t_stop
+    );
+
+    // The tick comes back: heartbeat resumes, the module recovers; safe_state puts 0 V.
+    for tick in 300..400 {
+        b.write_volts(tick, volts).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    b.safe_state().unwrap();
+    std::thread::sleep(Duration::from_millis(20));
+    let ev = module.events();
+    assert!(ev.iter().any(|(_, e)| matches!(e, PeerEvent::Recovered)));
+    let last = ev
+        .iter()
+        .rev()
+        .find_map(|(_, e)| match e {
+            PeerEvent::Codes { codes, .. } => Some(*codes),
+            _ => None,
+        })
+        .unwrap();
+    assert_eq!(last, [0, 0, 0]);
+}
+
+#[test]
+fn vcan_no_module_is_a_timeout() {
+    let _g = guard();
+    let node = NodeId::new(9).unwrap();
+    let t0 = Instant::now();
+    let e = can_backend::open(&settings(node))
+        .err()
+        .expect("nobody answers the SDOs");
+    assert_eq!(e.kind, ErrorKind::Timeout, "{e}");
+    assert!(t0.elapsed() < Duration::from_secs(3));
+}

@@ -1,0 +1,170 @@
+#!/usr/bin/env bash
+# Runs the SocketCAN tests (tests/hil_vcan.rs, cargo feature `vcan-tests`) against a real
+# `vcan0` inside a small VM, for hosts whose kernel has no CAN (AF_CAN fails with errno 97):
+#
+#   1. builds the test binary statically: x86_64-unknown-linux-musl (rustup target add;
+#      C dependencies through musl-gcc from musl-tools). If that build fails, it says why and
+#      falls back to x86_64-unknown-linux-gnu with `-C target-feature=+crt-static` (also a
+#      static binary);
+#   2. fetches Debian's kernel (the package linux-image-amd64 depends on) with
+#      `apt-get download`, unpacks it with `dpkg -x`, extracts the uncompressed vmlinux from
+#      the xz payload of vmlinuz (python lzma) for a fast PVH direct boot; cached under
+#      $CARGO_TARGET_DIR/vcan-cache (default target/vcan-cache), never in git;
+#   3. builds a busybox initramfs that loads can, can-raw, can-dev, vcan (in that order),
+#      creates vcan0 and runs the test binary, printing its result lines and
+#      `VCAN-TEST-EXIT=<status>` on the console;
+#   4. boots it with qemu (KVM only if /proc/cpuinfo shows vmx or svm, else TCG), prints the
+#      `cargo test` result lines, and exits with the test binary's status (1 if none).
+#
+# Needs root for apt-get (qemu-system-x86, busybox-static, cpio, musl-tools) when missing.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+ROOT=$PWD
+TARGET_DIR=${CARGO_TARGET_DIR:-$ROOT/target}
+CACHE=$TARGET_DIR/vcan-cache
+mkdir -p "$CACHE"
+log() { echo "vcan: $*" >&2; }
+
+# --- 1. tools -------------------------------------------------------------------------
+missing=()
+command -v qemu-system-x86_64 >/dev/null || missing+=(qemu-system-x86)
+[ -x /bin/busybox ] && file -L /bin/busybox 2>/dev/null | grep -q static || missing+=(busybox-static)
+command -v cpio >/dev/null || missing+=(cpio)
+command -v musl-gcc >/dev/null || missing+=(musl-tools)
+command -v file >/dev/null || missing+=(file)
+if [ ${#missing[@]} -gt 0 ]; then
+    log "installing ${missing[*]}"
+    apt-get install -y --no-install-recommends "${missing[@]}" >&2
+fi
+
+# --- 2. the test binary ----------------------------------------------------------------
+executable() { # reads cargo's JSON messages, prints the last test executable
+    python3 -c '
+import json, sys
+exe = None
+for line in sys.stdin:
+    try:
+        m = json.loads(line)
+    except ValueError:
+        continue
+    if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] == "hil_vcan":
+        exe = m["executable"]
+    elif m.get("reason") == "compiler-message" and m["message"].get("level") == "error":
+        sys.stderr.write(m["message"].get("rendered") or m["message"].get("message", "") + "\n")
+if not exe:
+    sys.exit(1)
+print(exe)'
+}
+build() { # TRIPLE [extra env...]
+    local triple=$1
+    shift
+    env "$@" cargo test --target "$triple" --features vcan-tests --test hil_vcan --no-run \
+        --message-format=json 2>"$CACHE/build-$triple.err" | executable
+}
+BIN=
+TRIPLE=x86_64-unknown-linux-musl
+if rustup target list --installed 2>/dev/null | grep -qx "$TRIPLE" || rustup target add "$TRIPLE" >&2; then
+    log "building the test binary for $TRIPLE"
+    if BIN=$(build "$TRIPLE" CC_x86_64_unknown_linux_musl=musl-gcc); then
+        :
+    else
+        BIN=
+        log "the $TRIPLE build failed (compiler errors above; cargo's log: $CACHE/build-$TRIPLE.err)"
+    fi
+else
+    log "rustup cannot install $TRIPLE"
+fi
+if [ -z "$BIN" ]; then
+    TRIPLE=x86_64-unknown-linux-gnu
+    log "falling back to a static glibc build ($TRIPLE, +crt-static)"
+    BIN=$(build "$TRIPLE" RUSTFLAGS="-C target-feature=+crt-static") || {
+        log "the $TRIPLE build failed too (cargo's log: $CACHE/build-$TRIPLE.err)"
+        exit 1
+    }
+fi
+file "$BIN" | grep -q 'statically linked\|static-pie linked' || {
+    log "$BIN is not static: $(file "$BIN")"
+    exit 1
+}
+log "test binary: $BIN"
+
+# --- 3. kernel --------------------------------------------------------------------------
+PKG=$(apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-/ {print $2; exit}')
+[ -n "$PKG" ] || { log "apt-cache knows no linux-image-amd64 (run apt-get update)"; exit 1; }
+KVER=${PKG#linux-image-}
+KROOT=$CACHE/$PKG
+if [ ! -f "$KROOT/vmlinux" ]; then
+    log "fetching $PKG"
+    (cd "$CACHE" && ls "${PKG}"_*.deb >/dev/null 2>&1 || apt-get download "$PKG" >&2)
+    rm -rf "$KROOT.tmp" && mkdir -p "$KROOT.tmp"
+    dpkg -x "$(ls "$CACHE/${PKG}"_*.deb | head -1)" "$KROOT.tmp"
+    python3 - "$KROOT.tmp/boot/vmlinuz-$KVER" "$KROOT.tmp/vmlinux" <<'PY'
+import lzma, sys
+data = open(sys.argv[1], "rb").read()
+start = data.find(b"\xfd7zXZ\x00")
+if start < 0:
+    sys.exit("no xz payload in " + sys.argv[1])
+d = lzma.LZMADecompressor(format=lzma.FORMAT_XZ)
+out = d.decompress(data[start:])
+if not out.startswith(b"\x7fELF"):
+    sys.exit("the xz payload is not an ELF kernel")
+open(sys.argv[2], "wb").write(out)
+PY
+    mv "$KROOT.tmp" "$KROOT"
+fi
+
+# --- 4. initramfs -----------------------------------------------------------------------
+INITRD=$CACHE/initramfs
+rm -rf "$INITRD" && mkdir -p "$INITRD"/{bin,dev,proc,sys,tmp,lib/modules}
+cp /bin/busybox "$INITRD/bin/busybox"
+for a in sh mount insmod ip poweroff sleep cat echo; do ln -s busybox "$INITRD/bin/$a"; done
+MODS=$KROOT/lib/modules/$KVER/kernel
+for m in net/can/can net/can/can-raw drivers/net/can/dev/can-dev drivers/net/can/vcan; do
+    name=$(basename "$m")
+    if [ -f "$MODS/$m.ko" ]; then
+        cp "$MODS/$m.ko" "$INITRD/lib/modules/$name.ko"
+    elif [ -f "$MODS/$m.ko.xz" ]; then
+        python3 -c 'import lzma,sys; open(sys.argv[2],"wb").write(lzma.open(sys.argv[1]).read())' \
+            "$MODS/$m.ko.xz" "$INITRD/lib/modules/$name.ko"
+    else
+        log "module $m not found in $PKG"
+        exit 1
+    fi
+done
+cp "$BIN" "$INITRD/hil_vcan"
+cat > "$INITRD/init" <<'INIT'
+#!/bin/sh
+mount -t proc proc /proc
+mount -t sysfs sys /sys
+mount -t devtmpfs dev /dev
+for m in can can-raw can-dev vcan; do
+    insmod /lib/modules/$m.ko || echo "VCAN: insmod $m failed"
+done
+ip link add dev vcan0 type vcan && ip link set up vcan0 || echo "VCAN: no vcan0"
+cd /tmp
+/hil_vcan --test-threads=1
+echo "VCAN-TEST-EXIT=$?"
+poweroff -f
+INIT
+chmod +x "$INITRD/init"
+(cd "$INITRD" && find . | cpio -o -H newc --quiet | gzip -1) > "$CACHE/initramfs.cpio.gz"
+
+# --- 5. boot ----------------------------------------------------------------------------
+ACCEL=(-accel tcg)
+if grep -qE 'vmx|svm' /proc/cpuinfo && [ -w /dev/kvm ]; then ACCEL=(-enable-kvm -cpu host); fi
+log "booting $PKG (${ACCEL[*]})"
+CONSOLE=$CACHE/console.log
+timeout 600 qemu-system-x86_64 "${ACCEL[@]}" -m 512 -smp 2 -nographic -no-reboot -nic none \
+    -kernel "$KROOT/vmlinux" -initrd "$CACHE/initramfs.cpio.gz" \
+    -append 'console=ttyS0 quiet panic=-1' </dev/null >"$CONSOLE" 2>&1 || true
+
+# --- 6. result --------------------------------------------------------------------------
+tr -d '\r' <"$CONSOLE" | grep -aE '^(running [0-9]+ test|test |test result:|VCAN)' || true
+status=$(tr -d '\r' <"$CONSOLE" | grep -ao 'VCAN-TEST-EXIT=[0-9]*' | tail -1 | cut -d= -f2)
+if [ -z "$status" ]; then
+    log "no exit status on the console; last lines:"
+    tail -30 "$CONSOLE" >&2
+    exit 1
+fi
+log "test binary exit status $status ($TRIPLE)"
+exit "$status"
