@@ -130,3 +130,38 @@ pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, 
     }
     Ok(backend)
 }
+
+/// The backend of a validated config, whatever its kind: the in-process `sim` (starting in
+/// configuration (a), φ = 0) or a hardware backend through [`open_hardware`]. `precess run`
+/// and `precess sweep --realtime` both build their backend here.
+///
+/// # Errors
+/// [`FactoryError::BadInput`] for parameters the model or the hardware refuses;
+/// [`FactoryError::Open`] if a device fails to open or start.
+pub fn open_backend(
+    cfg: &Config,
+    opts: &HardwareOptions,
+) -> Result<Box<dyn super::DacBackend + Send>, FactoryError> {
+    use super::sim::{SimBackend, SimFidelity};
+    use crate::config::Fidelity;
+    match cfg.backend.kind {
+        BackendKind::Sim => {
+            let shell = cfg.shell_params().map_err(|e| bad(e.to_string()))?;
+            let act = cfg.actuator_params().map_err(|e| bad(e.to_string()))?;
+            let fidelity = match cfg.model.fidelity {
+                Fidelity::Dynamic => SimFidelity::Dynamic {
+                    damping_ratio: cfg.model.damping_ratio,
+                },
+                Fidelity::QuasiStatic | Fidelity::Analysis => SimFidelity::QuasiStatic,
+            };
+            Ok(Box::new(SimBackend::new(
+                shell,
+                &act,
+                fidelity,
+                cfg.tick_rate_hz(),
+                0.0,
+            )))
+        }
+        _ => Ok(Box::new(open_hardware(cfg, opts)?)),
+    }
+}

@@ -4,9 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use clap::Args;
-use precess::backend::DacBackend;
-use precess::backend::sim::{SimBackend, SimFidelity};
-use precess::config::{BackendKind, Config, Fidelity, Overrun};
+use precess::config::{BackendKind, Config, Overrun};
 use precess::log::messages::EventKind;
 use precess::log::{EventDetail, LogOptions, LogWriter, McapTracingLayer, Record};
 use precess::runtime::control_loop::{
@@ -184,9 +182,6 @@ pub fn run(a: RunArgs) -> CliResult {
     let shell = cfg
         .shell_params()
         .map_err(|e| CliError::bad_input(format!("{config_name}: {e}")))?;
-    let act = cfg
-        .actuator_params()
-        .map_err(|e| CliError::bad_input(format!("{config_name}: {e}")))?;
     if let Some(w) = shell.validity_warning() {
         eprintln!("warning: {w}");
     }
@@ -194,38 +189,19 @@ pub fn run(a: RunArgs) -> CliResult {
         .actuator()
         .map_err(|e| CliError::bad_input(e.to_string()))?;
     let rate_hz = cfg.r#loop.rate_hz;
-    let mut backend: Box<dyn DacBackend> = match cfg.backend.kind {
-        BackendKind::Sim => {
-            let fidelity = match cfg.model.fidelity {
-                Fidelity::Dynamic => SimFidelity::Dynamic {
-                    damping_ratio: cfg.model.damping_ratio,
-                },
-                Fidelity::QuasiStatic | Fidelity::Analysis => SimFidelity::QuasiStatic,
-            };
-            Box::new(SimBackend::new(
-                shell,
-                &act,
-                fidelity,
-                f64::from(rate_hz),
-                0.0,
-            ))
+    let opts = precess::backend::factory::HardwareOptions {
+        port: a.port.clone(),
+        arm: a.arm,
+    };
+    let mut backend = match precess::backend::factory::open_backend(&cfg, &opts) {
+        Ok(b) => b,
+        Err(precess::backend::factory::FactoryError::BadInput(m)) => {
+            return Err(CliError::bad_input(format!("{config_name}: {m}")));
         }
-        _ => {
-            let opts = precess::backend::factory::HardwareOptions {
-                port: a.port.clone(),
-                arm: a.arm,
-            };
-            match precess::backend::factory::open_hardware(&cfg, &opts) {
-                Ok(b) => Box::new(b),
-                Err(precess::backend::factory::FactoryError::BadInput(m)) => {
-                    return Err(CliError::bad_input(format!("{}: {m}", a.config.display())));
-                }
-                Err(e) => {
-                    return Err(CliError::failure(format!(
-                        "{e}; nothing was written beyond the start-up"
-                    )));
-                }
-            }
+        Err(e) => {
+            return Err(CliError::failure(format!(
+                "{e}; nothing was written beyond the start-up"
+            )));
         }
     };
     if a.port.is_some() && cfg.backend.kind == BackendKind::Sim {

@@ -24,6 +24,12 @@ pub struct SweepArgs {
     /// (the dynamic extras and the threshold probes stay virtual-time simulations).
     #[arg(long)]
     pub realtime: bool,
+    /// With --realtime: override the hardware backend's device (serial path or CAN interface).
+    #[arg(long, requires = "realtime")]
+    pub port: Option<String>,
+    /// With --realtime: allow a hardware backend to output anything but 0 V.
+    #[arg(long, requires = "realtime")]
+    pub arm: bool,
     /// Parallel runs in virtual time (default: the available cores).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=256))]
     pub jobs: Option<u32>,
@@ -100,6 +106,10 @@ pub fn run(a: SweepArgs) -> CliResult {
     let mut opts = SweepOptions::new(&a.out);
     opts.jobs = a.jobs.map_or(0, |j| j as usize);
     opts.realtime = a.realtime;
+    opts.hardware = precess::backend::factory::HardwareOptions {
+        port: a.port.clone(),
+        arm: a.arm,
+    };
     opts.dynamic = !a.no_dynamic;
     opts.threshold_tolerance_v = a.threshold_tolerance_v;
     let stop = StopSignal::new();

@@ -2,7 +2,7 @@
 
 pub mod figures;
 pub mod model_bench;
+pub mod report;
 pub mod scene;
 pub mod svg;
-pub mod report;
 pub mod sweep;

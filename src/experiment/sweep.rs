@@ -40,7 +40,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::actuation::seconds_to_ticks;
-use crate::backend::sim::{SimBackend, SimFidelity};
+use crate::backend::factory::{FactoryError, HardwareOptions, open_backend};
 use crate::backend::{BackendError, DacBackend, Telemetry};
 use crate::config::{BackendKind, Config, ConfigError, Fidelity, Overrun};
 use crate::log::{LogError, LogOptions, LogWriter, topics};
@@ -83,13 +83,11 @@ pub enum SweepError {
     /// A bad option (e.g. a tolerance).
     #[error("{0}")]
     BadOption(String),
-    /// The configured backend cannot be built in this build.
-    #[error(
-        "backend `{kind}` is not available in this build yet (only `sim`); nothing was written"
-    )]
-    BackendUnavailable {
-        /// The config's backend kind.
-        kind: &'static str,
+    /// The configured backend could not be opened or started.
+    #[error("backend: {error}; nothing was written beyond the start-up")]
+    Backend {
+        /// The backend's error.
+        error: crate::backend::BackendError,
     },
     /// Logging failed.
     #[error(transparent)]
@@ -179,6 +177,8 @@ pub struct SweepOptions {
     pub threshold_tolerance_v: f64,
     /// Draw progress bars (otherwise one line per finished run on stderr).
     pub progress_bars: bool,
+    /// `--port` / `--arm` for a hardware backend in `--realtime` mode (not armed: 0 V only).
+    pub hardware: HardwareOptions,
 }
 
 impl SweepOptions {
@@ -192,6 +192,7 @@ impl SweepOptions {
             dynamic: true,
             threshold_tolerance_v: DEFAULT_THRESHOLD_TOLERANCE_V,
             progress_bars: std::io::stderr().is_terminal(),
+            hardware: HardwareOptions::default(),
         }
     }
 }
@@ -307,38 +308,19 @@ pub fn point_config(base: &Config, point: &SweepPoint) -> Result<Config, ConfigE
     Ok(c)
 }
 
-/// Builds the D/A backend of a validated config, as `precess run` does (the sim backend
-/// starts in configuration (a), φ = 0). Hardware kinds come through the backend factory,
-/// which this build does not have yet: they are refused, never faked.
-pub fn build_backend(cfg: &Config) -> Result<Box<dyn DacBackend + Send>, SweepError> {
-    let file = cfg.provenance.root().to_owned();
-    let shell = cfg.shell_params().map_err(|source| SweepError::Model {
-        file: file.clone(),
-        source,
-    })?;
-    let act = cfg
-        .actuator_params()
-        .map_err(|source| SweepError::Model { file, source })?;
-    match cfg.backend.kind {
-        BackendKind::Sim => {
-            let fidelity = match cfg.model.fidelity {
-                Fidelity::Dynamic => SimFidelity::Dynamic {
-                    damping_ratio: cfg.model.damping_ratio,
-                },
-                Fidelity::QuasiStatic | Fidelity::Analysis => SimFidelity::QuasiStatic,
-            };
-            Ok(Box::new(SimBackend::new(
-                shell,
-                &act,
-                fidelity,
-                cfg.tick_rate_hz(),
-                0.0,
-            )))
+/// Builds the D/A backend of a validated config through the same factory as
+/// `precess run` (sim, or hardware for `--realtime`; hardware runs stay disarmed unless
+/// the sweep is armed).
+pub fn build_backend(
+    cfg: &Config,
+    opts: &HardwareOptions,
+) -> Result<Box<dyn DacBackend + Send>, SweepError> {
+    open_backend(cfg, opts).map_err(|e| match e {
+        FactoryError::BadInput(m) => {
+            SweepError::BadOption(format!("{}: {m}", cfg.provenance.root()))
         }
-        other => Err(SweepError::BackendUnavailable {
-            kind: other.as_str(),
-        }),
-    }
+        FactoryError::Open(error) => SweepError::Backend { error },
+    })
 }
 
 /// A snap-through seen in a run.
@@ -481,10 +463,12 @@ impl Probe<'_> {
             self.theta_first = Some(theta);
         }
         self.theta_last = theta;
-        if tick == self.plateau[0] {
+        // Real-time runs may skip ticks: take the first tick at or after the plateau's start
+        // and the last one at or before its end.
+        if tick >= self.plateau[0] && self.theta_plateau[0].is_nan() {
             self.theta_plateau[0] = theta;
         }
-        if tick == self.plateau[1] {
+        if tick <= self.plateau[1] {
             self.theta_plateau[1] = theta;
         }
         if let Some((fraction, dtheta)) = snap {
@@ -758,11 +742,12 @@ fn run_point(
     stop: &StopSignal,
     ui: &SweepProgress,
     compare_with: Option<&RunResult>,
+    hardware: &HardwareOptions,
 ) -> Result<RunResult, SweepError> {
     let config_json = cfg.to_json()?;
     let mcap_rel = format!("runs/{}.mcap", point.name);
     let mcap_path = dir.join(&mcap_rel);
-    let backend = build_backend(cfg)?;
+    let backend = build_backend(cfg, hardware)?;
     let options = LogOptions::default().with_config(cfg.to_toml_string()?, config_json.clone());
     let (writer, sender) = LogWriter::create(&mcap_path, options)?;
     let ticks = cfg.actuator()?.envelope.end_tick() + 1;
@@ -973,7 +958,7 @@ fn probe(cfg: &Config, amplitude_v: f64, stop: &StopSignal) -> Result<(ProbeRun,
     let mut c = cfg.clone();
     c.waveform.amplitude_v = point.amplitude_v;
     c.validate()?;
-    let backend = build_backend(&c)?;
+    let backend = build_backend(&c, &HardwareOptions::default())?;
     let d = drive(
         &c,
         backend,
@@ -1155,7 +1140,7 @@ pub fn run_sweep(
         .collect::<Result<_, _>>()?;
     if opts.realtime {
         // Build the backend once up front so a missing one is reported before anything runs.
-        drop(build_backend(&configs[0])?);
+        drop(build_backend(&configs[0], &opts.hardware)?);
     }
     let mut todo = Vec::new();
     let mut done: Vec<Option<RunResult>> = Vec::new();
@@ -1221,7 +1206,16 @@ pub fn run_sweep(
                 }
                 (
                     i,
-                    run_point(dir, &configs[i], &points[i], clock, stop, &ui, None),
+                    run_point(
+                        dir,
+                        &configs[i],
+                        &points[i],
+                        clock,
+                        stop,
+                        &ui,
+                        None,
+                        &opts.hardware,
+                    ),
                 )
             })
             .collect()
@@ -1262,6 +1256,7 @@ pub fn run_sweep(
                             stop,
                             &ui,
                             qs.filter(|r| !r.realtime),
+                            &HardwareOptions::default(),
                         ),
                     )
                 })

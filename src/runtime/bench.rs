@@ -6,8 +6,8 @@ use serde::Serialize;
 
 use super::{
     Clock, LatenessSummaryUs, MonotonicClock, OverrunPolicy, RealtimeOptions, RealtimeReport,
-    RuntimeError, TickSchedule, TimingStats, WorkSummaryUs, apply, period_ns_for_rate,
-    release_cpu_dma_latency,
+    RuntimeError, TickDecision, TickSchedule, TimingStats, WorkSummaryUs, apply,
+    period_ns_for_rate, release_cpu_dma_latency,
 };
 
 /// The result of [`bench_loop`]. Serialises to the SPEC §9 shape `{"rate_hz", "ticks",
@@ -75,6 +75,15 @@ pub fn bench_loop(
             loop {
                 let decision = schedule.next(now_ns);
                 if decision.tick >= deadlines {
+                    // A stall that skipped past the end: count the skipped ticks that were
+                    // still inside the run, so ticks + skipped = deadlines always.
+                    let due = decision.tick - decision.skipped;
+                    if due < deadlines {
+                        stats.record_decision(&TickDecision {
+                            skipped: deadlines - due,
+                            ..decision
+                        });
+                    }
                     break;
                 }
                 stats.record_decision(&decision);

@@ -58,10 +58,8 @@ fn timespec_to_ns(ts: TimeSpec) -> u64 {
 }
 
 fn ns_to_timespec(ns: u64) -> TimeSpec {
-    TimeSpec::new(
-        (ns / NS_PER_S) as libc::time_t,
-        (ns % NS_PER_S) as libc::c_long,
-    )
+    // Through Duration: no libc::time_t (deprecated on musl).
+    TimeSpec::from(std::time::Duration::from_nanos(ns))
 }
 
 fn read_clock(clock: ClockId, name: &'static str) -> Result<u64, RuntimeError> {

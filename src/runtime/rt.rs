@@ -208,9 +208,10 @@ pub fn release_cpu_dma_latency() {
 }
 
 fn set_sched_fifo(priority: i32) -> RtOutcome {
-    let param = libc::sched_param {
-        sched_priority: priority,
-    };
+    // Zeroed then set: musl's sched_param has more fields than glibc's.
+    // SAFETY: sched_param is plain old data; all-zero is a valid value.
+    let mut param: libc::sched_param = unsafe { std::mem::zeroed() };
+    param.sched_priority = priority;
     // SAFETY: `param` is a valid sched_param; pid 0 is the calling thread.
     let ret = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
     RtOutcome::from_result(Errno::result(ret).map(drop))
