@@ -734,6 +734,7 @@ fn finished_result(dir: &Path, name: &str, config_json: &str) -> Option<RunResul
 }
 
 /// One run: config → backend → loop with the MCAP log → result file.
+#[allow(clippy::too_many_arguments)]
 fn run_point(
     dir: &Path,
     cfg: &Config,

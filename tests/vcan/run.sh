@@ -34,7 +34,8 @@ command -v musl-gcc >/dev/null || missing+=(musl-tools)
 command -v file >/dev/null || missing+=(file)
 if [ ${#missing[@]} -gt 0 ]; then
     log "installing ${missing[*]}"
-    apt-get install -y --no-install-recommends "${missing[@]}" >&2
+    apt-get install -y --no-install-recommends "${missing[@]}" >&2 \
+        || { apt-get update >&2 && apt-get install -y --no-install-recommends "${missing[@]}" >&2; }
 fi
 
 # --- 2. the test binary ----------------------------------------------------------------
