@@ -90,8 +90,14 @@ file "$BIN" | grep -q 'statically linked\|static-pie linked' || {
 log "test binary: $BIN"
 
 # --- 3. kernel --------------------------------------------------------------------------
-PKG=$(apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-/ {print $2; exit}')
-[ -n "$PKG" ] || { log "apt-cache knows no linux-image-amd64 (run apt-get update)"; exit 1; }
+kernel_pkg() { apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-/ {print $2; exit}'; }
+PKG=$(kernel_pkg)
+if [ -z "$PKG" ]; then
+    log "apt-cache knows no linux-image-amd64: apt-get update"
+    apt-get update >&2
+    PKG=$(kernel_pkg)
+fi
+[ -n "$PKG" ] || { log "apt-cache still knows no linux-image-amd64"; exit 1; }
 KVER=${PKG#linux-image-}
 KROOT=$CACHE/$PKG
 if [ ! -f "$KROOT/vmlinux" ]; then
