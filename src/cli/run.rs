@@ -70,43 +70,12 @@ fn timestamp() -> String {
 }
 
 fn spawn_signal_thread(stop: StopSignal) -> Result<(), CliError> {
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|e| CliError::failure(format!("cannot start the signal runtime: {e}")))?;
-    // Register the handlers before the loop starts so that no signal is missed.
-    let (mut int, mut term) = rt
-        .block_on(async {
-            use tokio::signal::unix::{SignalKind, signal};
-            Ok::<_, std::io::Error>((
-                signal(SignalKind::interrupt())?,
-                signal(SignalKind::terminate())?,
-            ))
-        })
-        .map_err(|e| CliError::failure(format!("cannot install signal handlers: {e}")))?;
-    std::thread::Builder::new()
-        .name("signals".into())
-        .spawn(move || {
-            rt.block_on(async move {
-                loop {
-                    tokio::select! {
-                        _ = int.recv() => {}
-                        _ = term.recv() => {}
-                    }
-                    stop.raise();
-                    let n = stop.count();
-                    if n == 1 {
-                        eprintln!(
-                            "\nprecess: signal received: ramping down to 0 V (again: 0 V at once)"
-                        );
-                    } else {
-                        eprintln!("\nprecess: second signal: 0 V now");
-                    }
-                }
-            })
-        })
-        .map_err(|e| CliError::failure(format!("cannot start the signal thread: {e}")))?;
-    Ok(())
+    precess::runtime::signals::watch(
+        stop,
+        "signal received: ramping down to 0 V (again: 0 V at once)",
+        "second signal: 0 V now",
+    )
+    .map_err(|e| CliError::failure(format!("cannot install the signal handlers: {e}")))
 }
 
 fn spawn_progress(progress: Progress, total_ticks: u64, rate_hz: f64) -> indicatif::ProgressBar {

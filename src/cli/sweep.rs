@@ -52,42 +52,12 @@ fn to_cli(e: SweepError) -> CliError {
 /// SIGINT/SIGTERM → `stop` (runs in progress ramp down to 0 V and finish their MCAP; no
 /// new run starts; a second signal: 0 V at once). As `precess run` does.
 fn spawn_signal_thread(stop: StopSignal) -> Result<(), CliError> {
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|e| CliError::failure(format!("cannot start the signal runtime: {e}")))?;
-    let (mut int, mut term) = rt
-        .block_on(async {
-            use tokio::signal::unix::{SignalKind, signal};
-            Ok::<_, std::io::Error>((
-                signal(SignalKind::interrupt())?,
-                signal(SignalKind::terminate())?,
-            ))
-        })
-        .map_err(|e| CliError::failure(format!("cannot install signal handlers: {e}")))?;
-    std::thread::Builder::new()
-        .name("signals".into())
-        .spawn(move || {
-            rt.block_on(async move {
-                loop {
-                    tokio::select! {
-                        _ = int.recv() => {}
-                        _ = term.recv() => {}
-                    }
-                    stop.raise();
-                    if stop.count() == 1 {
-                        eprintln!(
-                            "\nprecess: signal received: runs in progress ramp down to 0 V; \
-                             finished runs are kept (again: 0 V at once)"
-                        );
-                    } else {
-                        eprintln!("\nprecess: second signal: 0 V now");
-                    }
-                }
-            })
-        })
-        .map_err(|e| CliError::failure(format!("cannot start the signal thread: {e}")))?;
-    Ok(())
+    precess::runtime::signals::watch(
+        stop,
+        "signal received: runs in progress ramp down to 0 V; finished runs are kept (again: 0 V at once)",
+        "second signal: 0 V now",
+    )
+    .map_err(|e| CliError::failure(format!("cannot install the signal handlers: {e}")))
 }
 
 /// Runs `precess sweep`.

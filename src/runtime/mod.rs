@@ -30,6 +30,7 @@ pub mod control_loop;
 mod error;
 mod rt;
 mod schedule;
+pub mod signals;
 mod stats;
 
 pub use bench::{BenchLoopReport, bench_loop};
