@@ -490,18 +490,7 @@ impl Sim {
             let t_s = now as f64 * 1e-9;
             l.send_blocking(Record::shell_state(
                 self.epoch_ns + now,
-                ShellState {
-                    t_s,
-                    theta_rad: s.theta_rad,
-                    theta_unwrapped_rad: s.theta_unwrapped_rad,
-                    phi_rad: s.phi_rad,
-                    k_per_m: s.k_per_m,
-                    kappa_m: s.kappa_m,
-                    kbar_voigt: s.kbar_voigt,
-                    energy: s.energy,
-                    w_a_m: s.w_a_m,
-                    snap: s.snap.is_some(),
-                },
+                ShellState::from_sample(t_s, &s),
             ));
             l.send_blocking(Record::command(
                 self.epoch_ns + now,

@@ -148,6 +148,24 @@ pub struct ShellState {
     pub snap: bool,
 }
 
+impl ShellState {
+    /// The message for a simulated shell sample at run time `t_s`.
+    pub fn from_sample(t_s: f64, s: &crate::backend::ShellSample) -> Self {
+        Self {
+            t_s,
+            theta_rad: s.theta_rad,
+            theta_unwrapped_rad: s.theta_unwrapped_rad,
+            phi_rad: s.phi_rad,
+            k_per_m: s.k_per_m,
+            kappa_m: s.kappa_m,
+            kbar_voigt: s.kbar_voigt,
+            energy: s.energy,
+            w_a_m: s.w_a_m,
+            snap: s.snap.is_some(),
+        }
+    }
+}
+
 /// `/shell/measured`: the state reported back by `hil-sim` (or a camera rig).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ShellMeasured {

@@ -462,21 +462,7 @@ pub fn run_loop<C: Clock + ?Sized, B: DacBackend + ?Sized>(
                         radius_m: settings.radius_m,
                     });
                 }
-                logger.send(Record::shell_state(
-                    lt,
-                    ShellState {
-                        t_s,
-                        theta_rad: s.theta_rad,
-                        theta_unwrapped_rad: s.theta_unwrapped_rad,
-                        phi_rad: s.phi_rad,
-                        k_per_m: s.k_per_m,
-                        kappa_m: s.kappa_m,
-                        kbar_voigt: s.kbar_voigt,
-                        energy: s.energy,
-                        w_a_m: s.w_a_m,
-                        snap: s.snap.is_some(),
-                    },
-                ));
+                logger.send(Record::shell_state(lt, ShellState::from_sample(t_s, &s)));
             }
             Telemetry::Measured(m) => logger.send(Record::shell_measured(
                 lt,
