@@ -21,8 +21,8 @@ use super::canopen::{
     self, CanFrame, CanOpenMessage, NmtCommand, NmtState, NodeId, StartupConfig, encode_heartbeat,
     encode_nmt, encode_rpdo2, encode_sync, startup_sdos,
 };
-use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, calibration_text};
-use super::{BackendError, BackendNotice, ErrorKind, MeasuredSample};
+use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
+use super::{BackendError, ErrorKind, MeasuredSample};
 
 /// Moves CAN frames (SocketCAN socket, SLCAN adapter). Used only by the I/O thread.
 pub trait CanLink: Send + 'static {
@@ -138,31 +138,17 @@ pub fn start<L: CanLink>(
             m.shared.exited.store(true, Ordering::SeqCst);
         })
         .map_err(|e| BackendError::new(ErrorKind::Other, name, e))?;
-    let started = rx
-        .recv_timeout(Duration::from_secs(10))
-        .unwrap_or_else(|_| {
-            Err(BackendError::new(
-                ErrorKind::Timeout,
-                name,
-                "start-up did not finish",
-            ))
-        });
-    if let Err(e) = started {
-        shared.stop.store(true, Ordering::SeqCst);
-        let _ = thread.join();
-        return Err(e);
-    }
-    let text = calibration_text(name, &cal);
-    eprint!("{text}");
-    let notices = vec![BackendNotice::Info(format!(
+    let thread = await_startup(name, &rx, Duration::from_secs(10), &shared, thread)?;
+    let summary = format!(
         "CANopen module {} on {device}: start-up SDOs acknowledged (error value = 0 V codes \
-         {zero_codes:?}, error mode 1, consumer heartbeat {} ms of node {}), NMT start sent; {}",
+         {zero_codes:?}, error mode 1, consumer heartbeat {} ms of node {}), NMT start sent",
         p.node,
         startup.consumer_time_ms(),
         startup.controller,
-        text.trim_end().replace('\n', "; ")
-    ))];
-    Ok(HwBackend::new(name, shared, thread, cal, p.armed, notices))
+    );
+    Ok(HwBackend::with_report(
+        name, shared, thread, cal, p.armed, &summary,
+    ))
 }
 
 struct Master<L: CanLink> {

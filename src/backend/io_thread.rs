@@ -414,6 +414,53 @@ impl Every {
     }
 }
 
+/// Waits up to `timeout` for the I/O thread's start-up result; on failure or time-out the
+/// thread is told to stop and is joined, and the error returned.
+pub(crate) fn await_startup(
+    name: &'static str,
+    startup: &std::sync::mpsc::Receiver<Result<(), BackendError>>,
+    timeout: Duration,
+    shared: &Shared,
+    thread: JoinHandle<()>,
+) -> Result<JoinHandle<()>, BackendError> {
+    let started = startup.recv_timeout(timeout).unwrap_or_else(|_| {
+        Err(BackendError::new(
+            ErrorKind::Timeout,
+            name,
+            "start-up did not finish",
+        ))
+    });
+    match started {
+        Ok(()) => Ok(thread),
+        Err(e) => {
+            shared.stop.store(true, Ordering::SeqCst);
+            let _ = thread.join();
+            Err(e)
+        }
+    }
+}
+
+impl HwBackend {
+    /// A started backend whose first notice is `summary` followed by the calibration
+    /// report (also printed on stderr).
+    pub(crate) fn with_report(
+        name: &'static str,
+        shared: Arc<Shared>,
+        thread: JoinHandle<()>,
+        cal: Calibration,
+        armed: bool,
+        summary: &str,
+    ) -> Self {
+        let text = calibration_text(name, &cal);
+        eprint!("{text}");
+        let notice = BackendNotice::Info(format!(
+            "{summary}; {}",
+            text.trim_end().replace('\n', "; ")
+        ));
+        Self::new(name, shared, thread, cal, armed, vec![notice])
+    }
+}
+
 /// The calibration report as text lines (stderr and the `info` event).
 pub fn calibration_text(backend: &str, cal: &Calibration) -> String {
     let mut s = String::new();

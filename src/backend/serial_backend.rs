@@ -17,10 +17,10 @@ use std::time::{Duration, Instant};
 
 use super::calibration::{Calibration, Channel};
 use super::canopen::FeedbackCodes;
-use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, calibration_text};
+use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
 use super::serial_frame::{AckStatus, LinkState, SerialFrame, SerialFrameDecoder, SerialMessage};
 use super::transport_serial::{SerialIo, io_kind};
-use super::{BackendError, BackendNotice, ErrorKind, MeasuredSample};
+use super::{BackendError, ErrorKind, MeasuredSample};
 
 const NAME: &str = "serial";
 
@@ -67,26 +67,14 @@ pub fn open(s: &SerialSettings) -> Result<HwBackend, BackendError> {
             link.shared.exited.store(true, Ordering::SeqCst);
         })
         .map_err(|e| BackendError::new(ErrorKind::Other, NAME, e))?;
-    let started = rx.recv_timeout(Duration::from_secs(5)).unwrap_or_else(|_| {
-        Err(BackendError::new(
-            ErrorKind::Timeout,
-            NAME,
-            "start-up did not finish",
-        ))
-    });
-    if let Err(e) = started {
-        shared.stop.store(true, Ordering::SeqCst);
-        let _ = thread.join();
-        return Err(e);
-    }
-    let text = calibration_text(NAME, &cal);
-    eprint!("{text}");
-    let notices = vec![BackendNotice::Info(format!(
-        "serial bridge on {} answered the start-up handshake; {}",
-        s.port,
-        text.trim_end().replace('\n', "; ")
-    ))];
-    Ok(HwBackend::new(NAME, shared, thread, cal, s.armed, notices))
+    let thread = await_startup(NAME, &rx, Duration::from_secs(5), &shared, thread)?;
+    let summary = format!(
+        "serial bridge on {} answered the start-up handshake",
+        s.port
+    );
+    Ok(HwBackend::with_report(
+        NAME, shared, thread, cal, s.armed, &summary,
+    ))
 }
 
 struct Link {
