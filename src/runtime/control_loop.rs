@@ -10,7 +10,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::time::Instant;
 
-use crate::actuation::Actuator;
+use crate::actuation::{Actuator, ChainOutput};
 use crate::backend::{BackendError, BackendNotice, DacBackend, ErrorKind, Telemetry};
 use crate::log::messages::{
     ActuationCommand, BackendName, DacWrite, EventKind, LoopTiming, ShellMeasured, ShellState,
@@ -222,6 +222,28 @@ fn log_backend<B: DacBackend + ?Sized>(
     }
 }
 
+/// The `/actuation/command` message of one tick.
+#[inline]
+fn command_msg(
+    t_s: f64,
+    phase_rad: f64,
+    amplitude_v: f64,
+    envelope: f64,
+    raw_v: [f64; 3],
+    out: &ChainOutput,
+) -> ActuationCommand {
+    ActuationCommand {
+        t_s,
+        phase_rad,
+        amplitude_v,
+        envelope,
+        raw_v,
+        out_v: out.out_v,
+        clamped: out.clamped,
+        slew_limited: out.slew_limited,
+    }
+}
+
 /// Writes with the error policy: `Timeout` is retried [`WRITE_RETRIES`] times within the
 /// tick; any other kind (or a persisting timeout) is returned.
 fn write_with_retry<B: DacBackend + ?Sized>(
@@ -306,20 +328,12 @@ pub fn run_loop<C: Clock + ?Sized, B: DacBackend + ?Sized>(
             let out = actuator.force_zero();
             let ok = write_with_retry(backend, tick, out.out_v);
             log_backend(backend, &logger, lt, t_s, ok.as_ref().err().map(|e| e.kind));
-            let _ = backend.safe_state();
+            let safe_state_ok = backend.safe_state().is_ok();
             report.last_out_v = out.out_v;
+            let phase_rad = actuator.waveform.phase_rad(tick, actuator.tick_rate_hz());
             logger.send(Record::command(
                 lt,
-                ActuationCommand {
-                    t_s,
-                    phase_rad: actuator.waveform.phase_rad(tick, actuator.tick_rate_hz()),
-                    amplitude_v: settings.amplitude_v,
-                    envelope: 0.0,
-                    raw_v: [0.0; 3],
-                    out_v: out.out_v,
-                    clamped: out.clamped,
-                    slew_limited: out.slew_limited,
-                },
+                command_msg(t_s, phase_rad, settings.amplitude_v, 0.0, [0.0; 3], &out),
             ));
             logger.event(
                 lt,
@@ -333,7 +347,7 @@ pub fn run_loop<C: Clock + ?Sized, B: DacBackend + ?Sized>(
                 Ok(()) => LoopExit::Stopped { signals },
                 Err(error) => LoopExit::Fault {
                     error,
-                    safe_state_ok: false,
+                    safe_state_ok,
                 },
             };
             report.last_tick = tick;
@@ -423,16 +437,14 @@ pub fn run_loop<C: Clock + ?Sized, B: DacBackend + ?Sized>(
         report.last_out_v = out.out_v;
         logger.send(Record::command(
             lt,
-            ActuationCommand {
+            command_msg(
                 t_s,
-                phase_rad: cmd.phase_rad,
-                amplitude_v: settings.amplitude_v,
-                envelope: cmd.envelope,
-                raw_v: cmd.raw_v,
-                out_v: out.out_v,
-                clamped: out.clamped,
-                slew_limited: out.slew_limited,
-            },
+                cmd.phase_rad,
+                settings.amplitude_v,
+                cmd.envelope,
+                cmd.raw_v,
+                &out,
+            ),
         ));
         match backend.telemetry() {
             Telemetry::Simulated(s) => {
