@@ -270,23 +270,11 @@ pub fn curvature_loci(path: &Path, runs: &[&RunResult]) -> Result<(), SweepError
         }
         for (i, r) in runs.iter().enumerate() {
             let c = color(i);
-            let k: Vec<_> = r
-                .trace
-                .k_voigt
-                .iter()
-                .filter(|k| k.iter().all(|v| v.is_finite()))
-                .map(xyz)
-                .collect();
+            let k: Vec<_> = finite_points(&r.trace.k_voigt, xyz);
             chart
                 .draw_series(LineSeries::new(k, c.stroke_width(2)))
                 .map_err(s)?;
-            let kb: Vec<_> = r
-                .trace
-                .kbar_voigt
-                .iter()
-                .filter(|k| k.iter().all(|v| v.is_finite()))
-                .map(xyz)
-                .collect();
+            let kb: Vec<_> = finite_points(&r.trace.kbar_voigt, xyz);
             chart
                 .draw_series(LineSeries::new(kb, BLACK.stroke_width(1)))
                 .map_err(s)?;
@@ -319,13 +307,7 @@ pub fn curvature_loci(path: &Path, runs: &[&RunResult]) -> Result<(), SweepError
             .map_err(s)?;
         for (i, r) in runs.iter().enumerate() {
             let c = color(i);
-            let k: Vec<_> = r
-                .trace
-                .k_voigt
-                .iter()
-                .filter(|k| k.iter().all(|v| v.is_finite()))
-                .map(dev)
-                .collect();
+            let k: Vec<_> = finite_points(&r.trace.k_voigt, dev);
             chart
                 .draw_series(LineSeries::new(k, c.stroke_width(2)))
                 .map_err(s)?
@@ -333,13 +315,7 @@ pub fn curvature_loci(path: &Path, runs: &[&RunResult]) -> Result<(), SweepError
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
                 });
-            let kb: Vec<_> = r
-                .trace
-                .kbar_voigt
-                .iter()
-                .filter(|k| k.iter().all(|v| v.is_finite()))
-                .map(dev)
-                .collect();
+            let kb: Vec<_> = finite_points(&r.trace.kbar_voigt, dev);
             let series = chart
                 .draw_series(LineSeries::new(kb, BLACK.stroke_width(1)))
                 .map_err(s)?;
@@ -575,4 +551,14 @@ pub fn dynamic_vs_quasi_static(path: &Path, runs: &[&RunResult]) -> Result<(), S
             .draw()
             .map_err(s)
     })
+}
+
+/// The finite curvature samples of a trace, projected for a 2-D or 3-D chart (samples the
+/// model could not provide, e.g. measured runs, are NaN and skipped).
+fn finite_points<P>(samples: &[[f64; 3]], project: impl Fn(&[f64; 3]) -> P) -> Vec<P> {
+    samples
+        .iter()
+        .filter(|k| k.iter().all(|v| v.is_finite()))
+        .map(project)
+        .collect()
 }
