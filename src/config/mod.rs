@@ -469,8 +469,10 @@ impl Config {
     }
 
     /// Loads a file for the model commands (`uc`, `identify`, `scene`), which need only
-    /// `[shell]` and `[actuators]`: a missing `[waveform]` is filled with a placeholder
-    /// (1500 V, π/30 rad/s) that those commands never use. Never used to drive a backend.
+    /// `[shell]` and `[actuators]`: a missing `[waveform]` is filled with the embedded
+    /// default's amplitude and rate (1500 V, π/30 rad/s). `uc` and `identify` ignore it; the
+    /// `precession` and `snap-through` scenes take it as their default amplitude and rate.
+    /// Never used to drive a backend.
     pub fn load_for_model(path: &Path) -> Result<Config, ConfigError> {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
