@@ -10,3 +10,4 @@ pub mod experiment;
 pub mod log;
 pub mod model;
 pub mod runtime;
+pub mod wire;

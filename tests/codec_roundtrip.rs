@@ -3,16 +3,16 @@
 //! Cases per property: env `PROPTEST_CASES`, default 2000.
 
 use precess::backend::calibration::{Calibration, Channel, ChannelCalibration, DacEncoding};
-use precess::backend::canopen::{
-    self, CanFrame, CanOpenMessage, Feedback, FeedbackCodes, NmtCommand, NmtState, NodeId, SdoData,
-    SdoDownload, SdoRequest, SdoResponse,
-};
 use precess::backend::serial_frame::{
     self, AckStatus, LinkState, NackReason, SerialFrame, SerialFrameDecoder, SerialFrameError,
     SerialMessage,
 };
 use precess::backend::slcan::{
     SlcanBitrate, SlcanCommand, SlcanCommandParser, SlcanEvent, SlcanParser, SlcanReply,
+};
+use precess::wire::canopen::{
+    self, CanFrame, CanOpenMessage, Feedback, FeedbackCodes, NmtCommand, NmtState, NodeId, SdoData,
+    SdoDownload, SdoRequest, SdoResponse,
 };
 use proptest::prelude::*;
 

@@ -9,12 +9,12 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use precess::backend::can_backend::{self, CanLink, CanOpenParams, CanSettings};
-use precess::backend::canopen::{FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback};
 use precess::backend::factory::calibration_from;
 use precess::backend::peer::{CanOpenNode, PeerEvent, SafeReason};
 use precess::backend::transport_socketcan::SocketCanLink;
 use precess::backend::{DacBackend, ErrorKind, Telemetry};
 use precess::config::CalibrationConfig;
+use precess::wire::canopen::{FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback};
 
 const IFACE: &str = "vcan0";
 
@@ -127,10 +127,8 @@ fn vcan_startup_pdos_feedback_and_heartbeat_loss() {
         .count();
     assert_eq!(sdos, 7, "{ev:?}");
     assert!(
-        ev.iter().any(|(_, e)| matches!(
-            e,
-            PeerEvent::Nmt(precess::backend::canopen::NmtCommand::Start)
-        )),
+        ev.iter()
+            .any(|(_, e)| matches!(e, PeerEvent::Nmt(precess::wire::canopen::NmtCommand::Start))),
         "{ev:?}"
     );
 

@@ -3,7 +3,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use precess::backend::canopen::{CanFrame, decode};
+use precess::wire::canopen::{CanFrame, decode};
 
 fuzz_target!(|data: &[u8]| {
     if data.len() < 3 {

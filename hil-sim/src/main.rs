@@ -26,9 +26,6 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use clap::{Parser, ValueEnum};
 use precess::backend::calibration::{Calibration, Channel};
-use precess::backend::canopen::{
-    self, CanFrame, FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback,
-};
 use precess::backend::factory::calibration_from;
 use precess::backend::peer::{CanOpenNode, PeerEvent, SerialBridge};
 use precess::backend::serial_frame::{SerialFrameDecoder, SerialMessage};
@@ -41,6 +38,9 @@ use precess::log::messages::EventKind;
 use precess::log::{
     ActuationCommand, BackendName, DacWrite, EventDetail, LogOptions, LogSender, LogWriter, Record,
     ShellState, WriteResult,
+};
+use precess::wire::canopen::{
+    self, CanFrame, FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback,
 };
 
 /// The amplifier's hard output window (SPEC §4), volts.

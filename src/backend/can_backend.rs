@@ -17,12 +17,12 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use super::calibration::{Calibration, Channel};
-use super::canopen::{
+use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
+use super::{BackendError, ErrorKind, MeasuredSample};
+use crate::wire::canopen::{
     self, CanFrame, CanOpenMessage, NmtCommand, NmtState, NodeId, StartupConfig, encode_heartbeat,
     encode_nmt, encode_rpdo2, encode_sync, startup_sdos,
 };
-use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
-use super::{BackendError, ErrorKind, MeasuredSample};
 
 /// Moves CAN frames (SocketCAN socket, SLCAN adapter). Used only by the I/O thread.
 pub trait CanLink: Send + 'static {

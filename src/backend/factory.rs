@@ -3,11 +3,11 @@
 use super::BackendError;
 use super::calibration::{Calibration, CalibrationError, ChannelCalibration, DacEncoding};
 use super::can_backend::{self, CanOpenParams, CanSettings};
-use super::canopen::NodeId;
 use super::io_thread::HwBackend;
 use super::serial_backend::{self, SerialSettings};
 use super::slcan_backend::{self, SlcanSettings};
 use crate::config::{BackendKind, CalibrationConfig, Config};
+use crate::wire::canopen::NodeId;
 
 /// Command-line overrides for a hardware backend.
 #[derive(Debug, Clone, Default)]

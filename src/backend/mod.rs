@@ -6,7 +6,6 @@
 
 pub mod calibration;
 pub mod can_backend;
-pub mod canopen;
 pub mod factory;
 pub mod io_thread;
 pub mod peer;
@@ -52,6 +51,22 @@ impl ErrorKind {
 impl fmt::Display for ErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.as_str())
+    }
+}
+
+impl crate::wire::canopen::CanOpenError {
+    /// The backend error kind this codec failure maps to (here, not in [`crate::wire`], so
+    /// that the codecs know nothing of the backends).
+    pub fn kind(&self) -> ErrorKind {
+        use crate::wire::canopen::CanOpenError;
+        match self {
+            CanOpenError::SdoAbort { .. }
+            | CanOpenError::Protocol(_)
+            | CanOpenError::WrongLength { .. }
+            | CanOpenError::UnknownNmtCommand(_)
+            | CanOpenError::UnknownNmtState(_) => ErrorKind::Protocol,
+            _ => ErrorKind::Other,
+        }
     }
 }
 
@@ -220,5 +235,30 @@ impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
     }
     fn take_notice(&mut self) -> Option<BackendNotice> {
         (**self).take_notice()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wire::canopen::{NodeId, SdoData, SdoDownload, SdoResponse};
+
+    #[test]
+    fn canopen_sdo_abort_is_a_protocol_error() {
+        let n = NodeId::new(4).unwrap();
+        let req = SdoDownload {
+            node: n,
+            index: 0x6444,
+            subindex: 2,
+            data: SdoData::i32(-5),
+        };
+        let abort = SdoResponse::Abort {
+            index: 0x6444,
+            subindex: 2,
+            code: 0x0609_0030,
+        }
+        .encode(n);
+        let err = req.check_response(&abort).unwrap_err();
+        assert_eq!(err.kind(), ErrorKind::Protocol);
     }
 }

@@ -5,12 +5,12 @@
 //! nanoseconds of any monotonic clock. The same codecs as the controller's backends.
 
 use super::calibration::{Calibration, Channel};
-use super::canopen::{
+use super::serial_frame::{AckStatus, LinkState, NackReason, SerialFrame, SerialMessage};
+use crate::wire::canopen::{
     self, COB_HEARTBEAT, CanFrame, CanOpenMessage, NmtCommand, NmtState, NodeId,
     OBJ_ANALOG_OUTPUT_ERROR_MODE, OBJ_ANALOG_OUTPUT_ERROR_VALUE, OBJ_CONSUMER_HEARTBEAT_TIME,
     SdoRequest, SdoResponse,
 };
-use super::serial_frame::{AckStatus, LinkState, NackReason, SerialFrame, SerialMessage};
 
 /// SDO abort code: object does not exist in the object dictionary.
 pub const ABORT_NO_OBJECT: u32 = 0x0602_0000;
@@ -468,7 +468,7 @@ impl SerialBridge {
 mod tests {
     use super::*;
     use crate::backend::calibration::{ChannelCalibration, DacEncoding};
-    use crate::backend::canopen::{
+    use crate::wire::canopen::{
         StartupConfig, encode_heartbeat, encode_nmt, encode_rpdo2, startup_sdos,
     };
 

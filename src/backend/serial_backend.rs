@@ -16,11 +16,11 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use super::calibration::{Calibration, Channel};
-use super::canopen::FeedbackCodes;
 use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
 use super::serial_frame::{AckStatus, LinkState, SerialFrame, SerialFrameDecoder, SerialMessage};
 use super::transport_serial::{SerialIo, io_kind};
 use super::{BackendError, ErrorKind, MeasuredSample};
+use crate::wire::canopen::FeedbackCodes;
 
 const NAME: &str = "serial";
 

@@ -32,7 +32,7 @@
 //! `0xA5` at the end of a burst) is dropped by [`SerialFrameDecoder::on_idle`], which the
 //! transport calls after an inter-frame gap.
 
-use super::canopen::FeedbackCodes;
+use crate::wire::canopen::FeedbackCodes;
 
 /// Start-of-frame byte.
 pub const SOF: u8 = 0xA5;

@@ -22,7 +22,7 @@
 use std::collections::VecDeque;
 use std::fmt;
 
-use super::canopen::CanFrame;
+use crate::wire::canopen::CanFrame;
 
 /// Longest line (without its `\r`) the parsers keep; longer lines are errors.
 pub const MAX_LINE: usize = 32;

@@ -12,11 +12,11 @@ use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use super::can_backend::{CanLink, CanOpenParams, start};
-use super::canopen::CanFrame;
 use super::io_thread::{HwBackend, ack_timeout};
 use super::slcan::{SlcanBitrate, SlcanCommand, SlcanEvent, SlcanParser, SlcanReply};
 use super::transport_serial::{SerialIo, io_kind};
 use super::{BackendError, ErrorKind};
+use crate::wire::canopen::CanFrame;
 
 const NAME: &str = "slcan";
 

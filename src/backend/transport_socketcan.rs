@@ -13,8 +13,8 @@ use std::time::{Duration, Instant};
 use socketcan::{CanSocket, EmbeddedFrame, Frame, Socket, SocketOptions, StandardId};
 
 use super::can_backend::CanLink;
-use super::canopen::CanFrame;
 use super::{BackendError, ErrorKind};
+use crate::wire::canopen::CanFrame;
 
 const NAME: &str = "can";
 /// `CAN_ERR_BUSOFF` of <linux/can/error.h>.

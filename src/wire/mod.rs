@@ -1,0 +1,10 @@
+//! Every wire protocol as a pure state machine (SPEC §2, §6): fed bytes, frames and times,
+//! returning frames, replies and events. Nothing here does I/O, spawns, sleeps or reads a
+//! clock; time comes in as an argument (nanoseconds of any monotonic clock).
+//!
+//! The controller's link drivers ([`crate::backend`]) and `hil-sim` (the far end) use the same
+//! codecs; the fuzz targets exercise them directly.
+//!
+//! - [`canopen`]: the CiA 301 / CiA 401 subset, one file per service;
+
+pub mod canopen;
