@@ -7,12 +7,12 @@ use precess::backend::serial_frame::{
     self, AckStatus, LinkState, NackReason, SerialFrame, SerialFrameDecoder, SerialFrameError,
     SerialMessage,
 };
-use precess::backend::slcan::{
-    SlcanBitrate, SlcanCommand, SlcanCommandParser, SlcanEvent, SlcanParser, SlcanReply,
-};
 use precess::wire::canopen::{
     self, CanFrame, CanOpenMessage, Feedback, FeedbackCodes, NmtCommand, NmtState, NodeId, SdoData,
     SdoDownload, SdoRequest, SdoResponse,
+};
+use precess::wire::slcan::{
+    SlcanBitrate, SlcanCommand, SlcanCommandParser, SlcanEvent, SlcanParser, SlcanReply,
 };
 use proptest::prelude::*;
 

@@ -3,7 +3,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use precess::backend::slcan::{SlcanCommand, SlcanCommandParser, SlcanEvent, SlcanParser};
+use precess::wire::slcan::{SlcanCommand, SlcanCommandParser, SlcanEvent, SlcanParser};
 
 fuzz_target!(|data: &[u8]| {
     let (chunk, data) = match data.split_first() {
@@ -22,7 +22,7 @@ fuzz_target!(|data: &[u8]| {
         b.extend(chunked.by_ref());
     }
     assert_eq!(a, b);
-    assert!(whole.buffered() <= precess::backend::slcan::MAX_LINE);
+    assert!(whole.buffered() <= precess::wire::slcan::MAX_LINE);
     for ev in &a {
         if let SlcanEvent::Reply(r) = ev {
             let mut p = SlcanParser::new();

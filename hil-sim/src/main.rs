@@ -30,7 +30,6 @@ use precess::backend::factory::calibration_from;
 use precess::backend::peer::{CanOpenNode, PeerEvent, SerialBridge};
 use precess::backend::serial_frame::{SerialFrameDecoder, SerialMessage};
 use precess::backend::sim::{SimBackend, SimFidelity};
-use precess::backend::slcan::{SlcanCommand, SlcanCommandParser, SlcanReply};
 use precess::backend::transport_serial::{SerialIo, poll_read};
 use precess::backend::{DacBackend, Telemetry};
 use precess::config::{BackendKind, Config, Fidelity};
@@ -42,6 +41,7 @@ use precess::log::{
 use precess::wire::canopen::{
     self, CanFrame, FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback,
 };
+use precess::wire::slcan::{SlcanCommand, SlcanCommandParser, SlcanReply};
 
 /// The amplifier's hard output window (SPEC §4), volts.
 const WINDOW_V: (f64, f64) = (-500.0, 1500.0);

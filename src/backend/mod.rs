@@ -11,7 +11,6 @@ pub mod io_thread;
 pub mod peer;
 pub mod serial_backend;
 pub mod serial_frame;
-pub mod slcan;
 pub mod slcan_backend;
 pub mod transport_serial;
 pub mod transport_socketcan;

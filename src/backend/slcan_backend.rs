@@ -1,5 +1,5 @@
 //! The `slcan` backend: the CANopen master of [`super::can_backend`] through a serial-line
-//! CAN adapter speaking the Lawicel ASCII protocol ([`super::slcan`]), so a USB–CAN adapter
+//! CAN adapter speaking the Lawicel ASCII protocol ([`crate::wire::slcan`]), so a USB–CAN adapter
 //! (or `hil-sim --protocol slcan`) works without kernel CAN support.
 //!
 //! Adapter initialisation: `C` (its answer is ignored: a closed channel answers BEL), `Sn`
@@ -13,10 +13,10 @@ use std::time::{Duration, Instant};
 
 use super::can_backend::{CanLink, CanOpenParams, start};
 use super::io_thread::{HwBackend, ack_timeout};
-use super::slcan::{SlcanBitrate, SlcanCommand, SlcanEvent, SlcanParser, SlcanReply};
 use super::transport_serial::{SerialIo, io_kind};
 use super::{BackendError, ErrorKind};
 use crate::wire::canopen::CanFrame;
+use crate::wire::slcan::{SlcanBitrate, SlcanCommand, SlcanEvent, SlcanParser, SlcanReply};
 
 const NAME: &str = "slcan";
 

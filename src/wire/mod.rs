@@ -6,5 +6,7 @@
 //! codecs; the fuzz targets exercise them directly.
 //!
 //! - [`canopen`]: the CiA 301 / CiA 401 subset, one file per service;
+//! - [`slcan`]: the Lawicel ASCII protocol of serial-line CAN adapters, both directions;
 
 pub mod canopen;
+pub mod slcan;
