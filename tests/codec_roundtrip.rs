@@ -3,13 +3,13 @@
 //! Cases per property: env `PROPTEST_CASES`, default 2000.
 
 use precess::backend::calibration::{Calibration, Channel, ChannelCalibration, DacEncoding};
-use precess::backend::serial_frame::{
-    self, AckStatus, LinkState, NackReason, SerialFrame, SerialFrameDecoder, SerialFrameError,
-    SerialMessage,
-};
 use precess::wire::canopen::{
     self, CanFrame, CanOpenMessage, Feedback, FeedbackCodes, NmtCommand, NmtState, NodeId, SdoData,
     SdoDownload, SdoRequest, SdoResponse,
+};
+use precess::wire::serial_frame::{
+    self, AckStatus, LinkState, NackReason, SerialFrame, SerialFrameDecoder, SerialFrameError,
+    SerialMessage,
 };
 use precess::wire::slcan::{
     SlcanBitrate, SlcanCommand, SlcanCommandParser, SlcanEvent, SlcanParser, SlcanReply,

@@ -9,7 +9,7 @@ use std::io::{Read, Write};
 use std::time::{Duration, Instant};
 
 use hil::{HilSim, controller, open_raw, read_mcap, scratch, serial_guard, wait_with_timeout};
-use precess::backend::serial_frame::{LinkState, SerialFrame, SerialMessage};
+use precess::wire::serial_frame::{LinkState, SerialFrame, SerialMessage};
 use serde_json::Value;
 
 const SERIAL: (&str, &str) = ("serial", "config/hil-serial.toml");

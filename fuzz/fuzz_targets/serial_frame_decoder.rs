@@ -3,7 +3,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use precess::backend::serial_frame::{MAX_FRAME_LEN, SerialFrameDecoder, decode_frame};
+use precess::wire::serial_frame::{MAX_FRAME_LEN, SerialFrameDecoder, decode_frame};
 
 fuzz_target!(|data: &[u8]| {
     let mut whole = SerialFrameDecoder::new();

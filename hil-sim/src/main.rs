@@ -28,7 +28,6 @@ use clap::{Parser, ValueEnum};
 use precess::backend::calibration::{Calibration, Channel};
 use precess::backend::factory::calibration_from;
 use precess::backend::peer::{CanOpenNode, PeerEvent, SerialBridge};
-use precess::backend::serial_frame::{SerialFrameDecoder, SerialMessage};
 use precess::backend::sim::{SimBackend, SimFidelity};
 use precess::backend::transport_serial::{SerialIo, poll_read};
 use precess::backend::{DacBackend, Telemetry};
@@ -41,6 +40,7 @@ use precess::log::{
 use precess::wire::canopen::{
     self, CanFrame, FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback,
 };
+use precess::wire::serial_frame::{SerialFrameDecoder, SerialMessage};
 use precess::wire::slcan::{SlcanCommand, SlcanCommandParser, SlcanReply};
 
 /// The amplifier's hard output window (SPEC §4), volts.

@@ -10,7 +10,6 @@ pub mod factory;
 pub mod io_thread;
 pub mod peer;
 pub mod serial_backend;
-pub mod serial_frame;
 pub mod slcan_backend;
 pub mod transport_serial;
 pub mod transport_socketcan;

@@ -5,12 +5,12 @@
 //! nanoseconds of any monotonic clock. The same codecs as the controller's backends.
 
 use super::calibration::{Calibration, Channel};
-use super::serial_frame::{AckStatus, LinkState, NackReason, SerialFrame, SerialMessage};
 use crate::wire::canopen::{
     self, COB_HEARTBEAT, CanFrame, CanOpenMessage, NmtCommand, NmtState, NodeId,
     OBJ_ANALOG_OUTPUT_ERROR_MODE, OBJ_ANALOG_OUTPUT_ERROR_VALUE, OBJ_CONSUMER_HEARTBEAT_TIME,
     SdoRequest, SdoResponse,
 };
+use crate::wire::serial_frame::{AckStatus, LinkState, NackReason, SerialFrame, SerialMessage};
 
 /// SDO abort code: object does not exist in the object dictionary.
 pub const ABORT_NO_OBJECT: u32 = 0x0602_0000;

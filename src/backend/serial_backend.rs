@@ -1,5 +1,5 @@
 //! The `serial` backend: the binary protocol of `docs/serial-protocol.md`
-//! ([`super::serial_frame`]) to a microcontroller D/A bridge (or `hil-sim --protocol serial`).
+//! ([`crate::wire::serial_frame`]) to a microcontroller D/A bridge (or `hil-sim --protocol serial`).
 //!
 //! Start-up (in the I/O thread, the constructor waits for it): ZERO, which the bridge must
 //! answer with ACK (status safe) within the acknowledgement timeout (three tries), then a
@@ -17,10 +17,12 @@ use std::time::{Duration, Instant};
 
 use super::calibration::{Calibration, Channel};
 use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
-use super::serial_frame::{AckStatus, LinkState, SerialFrame, SerialFrameDecoder, SerialMessage};
 use super::transport_serial::{SerialIo, io_kind};
 use super::{BackendError, ErrorKind, MeasuredSample};
 use crate::wire::canopen::FeedbackCodes;
+use crate::wire::serial_frame::{
+    AckStatus, LinkState, SerialFrame, SerialFrameDecoder, SerialMessage,
+};
 
 const NAME: &str = "serial";
 

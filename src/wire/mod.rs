@@ -6,7 +6,9 @@
 //! codecs; the fuzz targets exercise them directly.
 //!
 //! - [`canopen`]: the CiA 301 / CiA 401 subset, one file per service;
+//! - [`serial_frame`]: the binary protocol of the serial D/A bridge (`docs/serial-protocol.md`);
 //! - [`slcan`]: the Lawicel ASCII protocol of serial-line CAN adapters, both directions;
 
 pub mod canopen;
+pub mod serial_frame;
 pub mod slcan;
