@@ -18,6 +18,7 @@
 //! cycles then default to the sweep's first ones).
 
 pub mod angle;
+mod backend;
 pub mod embedded;
 mod error;
 mod model_params;
@@ -34,6 +35,10 @@ use crate::actuation::{
     Actuator, Cardioid, DEFAULT_SLEW_V_PER_S, Envelope, HARD_MAX_V, HARD_MIN_V, Limits, SafetyChain,
 };
 
+pub use backend::{
+    BackendConfig, BackendKind, CAN_BITRATES, CalibrationConfig, CanConfig, CanOpenSettings,
+    SerialConfig, SlcanConfig,
+};
 pub use error::ConfigError;
 pub use source::{EmbeddedResolver, FsResolver, IncludeResolver, Provenance};
 
@@ -214,190 +219,6 @@ impl Default for ModelConfig {
             damping_ratio: 0.05,
         }
     }
-}
-
-/// Which D/A backend.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum BackendKind {
-    /// The UC model in-process (default; no arming).
-    #[default]
-    Sim,
-    /// CANopen CiA 401 over SocketCAN.
-    Can,
-    /// The same CANopen frames through a Lawicel serial-line CAN adapter.
-    Slcan,
-    /// The binary serial D/A bridge protocol.
-    Serial,
-}
-
-impl BackendKind {
-    /// The config spelling.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            BackendKind::Sim => "sim",
-            BackendKind::Can => "can",
-            BackendKind::Slcan => "slcan",
-            BackendKind::Serial => "serial",
-        }
-    }
-}
-
-/// `[backend]`. After validation the subtable of the selected hardware kind is `Some`
-/// (defaults filled in), and hardware kinds have a `calibration`.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct BackendConfig {
-    /// The backend (default sim).
-    pub kind: BackendKind,
-    /// `[backend.can]`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub can: Option<CanConfig>,
-    /// `[backend.slcan]`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub slcan: Option<SlcanConfig>,
-    /// `[backend.serial]`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub serial: Option<SerialConfig>,
-    /// `[backend.calibration]`: required by the hardware kinds.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub calibration: Option<CalibrationConfig>,
-}
-
-/// The CANopen settings shared by `[backend.can]` and `[backend.slcan]` (same key names).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct CanOpenSettings {
-    /// Node id of the analog-output module, 1..=127.
-    pub node_id: u8,
-    /// Heartbeat producer time, ms, 1..=65535.
-    pub heartbeat_ms: u32,
-    /// CAN bit rate, bit/s.
-    pub bitrate: u32,
-}
-
-/// CAN bit rates accepted (those of the Lawicel `S0`..`S8` set).
-pub const CAN_BITRATES: [u32; 9] = [
-    10_000, 20_000, 50_000, 100_000, 125_000, 250_000, 500_000, 800_000, 1_000_000,
-];
-
-/// `[backend.can]`: SocketCAN.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CanConfig {
-    /// Interface name (default `can0`; `--port` overrides).
-    pub interface: String,
-    /// Node id, 1..=127 (default 1).
-    pub node_id: u8,
-    /// Heartbeat period, ms (default 100).
-    pub heartbeat_ms: u32,
-    /// Send SYNC frames (default false).
-    pub sync: bool,
-    /// Bit rate, bit/s (default 500 000; informational for SocketCAN).
-    pub bitrate: u32,
-}
-
-impl Default for CanConfig {
-    fn default() -> Self {
-        Self {
-            interface: "can0".to_owned(),
-            node_id: 1,
-            heartbeat_ms: 100,
-            sync: false,
-            bitrate: 500_000,
-        }
-    }
-}
-
-impl CanConfig {
-    /// The shared CANopen settings.
-    pub fn canopen(&self) -> CanOpenSettings {
-        CanOpenSettings {
-            node_id: self.node_id,
-            heartbeat_ms: self.heartbeat_ms,
-            bitrate: self.bitrate,
-        }
-    }
-}
-
-/// `[backend.slcan]`: serial-line CAN adapter.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SlcanConfig {
-    /// Serial device; `None` means it must come from `--port`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub port: Option<String>,
-    /// Serial baud rate (default 115 200).
-    pub baud: u32,
-    /// CAN bit rate, bit/s (default 500 000).
-    pub bitrate: u32,
-    /// Node id, 1..=127 (default 1).
-    pub node_id: u8,
-    /// Heartbeat period, ms (default 100).
-    pub heartbeat_ms: u32,
-}
-
-impl Default for SlcanConfig {
-    fn default() -> Self {
-        Self {
-            port: None,
-            baud: 115_200,
-            bitrate: 500_000,
-            node_id: 1,
-            heartbeat_ms: 100,
-        }
-    }
-}
-
-impl SlcanConfig {
-    /// The shared CANopen settings.
-    pub fn canopen(&self) -> CanOpenSettings {
-        CanOpenSettings {
-            node_id: self.node_id,
-            heartbeat_ms: self.heartbeat_ms,
-            bitrate: self.bitrate,
-        }
-    }
-}
-
-/// `[backend.serial]`: the serial D/A bridge.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SerialConfig {
-    /// Serial device; `None` means it must come from `--port`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub port: Option<String>,
-    /// Baud rate (default 115 200).
-    pub baud: u32,
-    /// Heartbeat period, ms (default 100).
-    pub heartbeat_ms: u32,
-}
-
-impl Default for SerialConfig {
-    fn default() -> Self {
-        Self {
-            port: None,
-            baud: 115_200,
-            heartbeat_ms: 100,
-        }
-    }
-}
-
-/// `[backend.calibration]`: high voltage ↔ amplifier input ↔ DAC code. No default gain: take
-/// it from the amplifier's manual.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CalibrationConfig {
-    /// Amplifier gain per channel, output volts per input volt (finite, non-zero).
-    pub gain_v_per_v: [f64; 3],
-    /// Amplifier output offset per channel, volts (default 0).
-    #[serde(default)]
-    pub offset_v: [f64; 3],
-    /// DAC resolution, bits, 1..=24.
-    pub dac_bits: u8,
-    /// Amplifier input volts at the lowest DAC code.
-    pub dac_min_v: f64,
-    /// Amplifier input volts at the highest DAC code (> `dac_min_v`).
-    pub dac_max_v: f64,
 }
 
 /// `[log]`.
