@@ -2,7 +2,7 @@
 //!
 //! Cases per property: env `PROPTEST_CASES`, default 2000.
 
-use precess::backend::calibration::{Calibration, Channel, ChannelCalibration, DacEncoding};
+use precess::wire::calibration::{Calibration, Channel, ChannelCalibration, DacEncoding};
 use precess::wire::canopen::{
     self, CanFrame, CanOpenMessage, Feedback, FeedbackCodes, NmtCommand, NmtState, NodeId, SdoData,
     SdoDownload, SdoRequest, SdoResponse,

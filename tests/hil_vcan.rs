@@ -9,16 +9,16 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use precess::backend::can_backend::{self, CanLink, CanOpenParams, CanSettings};
-use precess::backend::factory::calibration_from;
 use precess::backend::peer::{CanOpenNode, PeerEvent, SafeReason};
 use precess::backend::transport_socketcan::SocketCanLink;
 use precess::backend::{DacBackend, ErrorKind, Telemetry};
 use precess::config::CalibrationConfig;
+use precess::config::calibration_from;
 use precess::wire::canopen::{FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback};
 
 const IFACE: &str = "vcan0";
 
-fn cal() -> precess::backend::calibration::Calibration {
+fn cal() -> precess::wire::calibration::Calibration {
     calibration_from(&CalibrationConfig {
         gain_v_per_v: [200.0; 3],
         offset_v: [0.0; 3],

@@ -25,18 +25,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use clap::{Parser, ValueEnum};
-use precess::backend::calibration::{Calibration, Channel};
-use precess::backend::factory::calibration_from;
 use precess::backend::peer::{CanOpenNode, PeerEvent, SerialBridge};
 use precess::backend::sim::{SimBackend, SimFidelity};
 use precess::backend::transport_serial::{SerialIo, poll_read};
 use precess::backend::{DacBackend, Telemetry};
+use precess::config::calibration_from;
 use precess::config::{BackendKind, Config, Fidelity};
 use precess::log::messages::EventKind;
 use precess::log::{
     ActuationCommand, BackendName, DacWrite, EventDetail, LogOptions, LogSender, LogWriter, Record,
     ShellState, WriteResult,
 };
+use precess::wire::calibration::{Calibration, Channel};
 use precess::wire::canopen::{
     self, CanFrame, FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback,
 };

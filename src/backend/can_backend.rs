@@ -16,9 +16,9 @@ use std::sync::atomic::Ordering;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use super::calibration::{Calibration, Channel};
 use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
 use super::{BackendError, ErrorKind, MeasuredSample};
+use crate::wire::calibration::{Calibration, Channel};
 use crate::wire::canopen::{
     self, CanFrame, CanOpenMessage, NmtCommand, NmtState, NodeId, StartupConfig, encode_heartbeat,
     encode_nmt, encode_rpdo2, encode_sync, startup_sdos,

@@ -1,12 +1,11 @@
 //! Builds a hardware backend from a validated configuration (the trait only does I/O).
 
 use super::BackendError;
-use super::calibration::{Calibration, CalibrationError, ChannelCalibration, DacEncoding};
 use super::can_backend::{self, CanOpenParams, CanSettings};
 use super::io_thread::HwBackend;
 use super::serial_backend::{self, SerialSettings};
 use super::slcan_backend::{self, SlcanSettings};
-use crate::config::{BackendKind, CalibrationConfig, Config};
+use crate::config::{BackendKind, Config, calibration_from};
 use crate::wire::canopen::NodeId;
 
 /// Command-line overrides for a hardware backend.
@@ -27,24 +26,6 @@ pub enum FactoryError {
     /// The device could not be opened or did not start (exit code 1).
     #[error(transparent)]
     Open(#[from] BackendError),
-}
-
-/// The calibration of `[backend.calibration]`: the same DAC for the three channels, two's
-/// complement codes (CANopen 0x6411 is INTEGER16; the serial bridge gets them
-/// sign-extended).
-///
-/// # Errors
-/// The first channel whose parameters the calibration refuses (e.g. more than 16 bits).
-pub fn calibration_from(c: &CalibrationConfig) -> Result<Calibration, CalibrationError> {
-    let ch = |i: usize| ChannelCalibration {
-        amp_gain_v_per_v: c.gain_v_per_v[i],
-        amp_offset_v: c.offset_v[i],
-        dac_min_v: c.dac_min_v,
-        dac_max_v: c.dac_max_v,
-        dac_bits: c.dac_bits,
-        encoding: DacEncoding::TwosComplement,
-    };
-    Calibration::new([ch(0), ch(1), ch(2)])
 }
 
 fn bad(msg: String) -> FactoryError {

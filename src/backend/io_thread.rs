@@ -28,10 +28,10 @@ use std::time::{Duration, Instant};
 
 use crossbeam_queue::ArrayQueue;
 
-use super::calibration::{Calibration, Channel};
 use super::{
     BackendError, BackendNotice, DacBackend, DacWriteInfo, ErrorKind, MeasuredSample, Telemetry,
 };
+use crate::wire::calibration::{Calibration, Channel};
 
 /// Codes waiting for the I/O thread (capacity of the tick → I/O queue).
 pub const QUEUE_CAPACITY: usize = 8;

@@ -4,7 +4,6 @@
 //! Configuration is out of the trait's scope: a factory builds a backend from a validated
 //! config; the trait only does I/O.
 
-pub mod calibration;
 pub mod can_backend;
 pub mod factory;
 pub mod io_thread;

@@ -4,7 +4,7 @@
 //! Pure state machines: frames in, replies and [`PeerEvent`]s out, time passed in as
 //! nanoseconds of any monotonic clock. The same codecs as the controller's backends.
 
-use super::calibration::{Calibration, Channel};
+use crate::wire::calibration::{Calibration, Channel};
 use crate::wire::canopen::{
     self, COB_HEARTBEAT, CanFrame, CanOpenMessage, NmtCommand, NmtState, NodeId,
     OBJ_ANALOG_OUTPUT_ERROR_MODE, OBJ_ANALOG_OUTPUT_ERROR_VALUE, OBJ_CONSUMER_HEARTBEAT_TIME,
@@ -467,7 +467,7 @@ impl SerialBridge {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::backend::calibration::{ChannelCalibration, DacEncoding};
+    use crate::wire::calibration::{ChannelCalibration, DacEncoding};
     use crate::wire::canopen::{
         StartupConfig, encode_heartbeat, encode_nmt, encode_rpdo2, startup_sdos,
     };

@@ -15,10 +15,10 @@ use std::sync::atomic::Ordering;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use super::calibration::{Calibration, Channel};
 use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
 use super::transport_serial::{SerialIo, io_kind};
 use super::{BackendError, ErrorKind, MeasuredSample};
+use crate::wire::calibration::{Calibration, Channel};
 use crate::wire::canopen::FeedbackCodes;
 use crate::wire::serial_frame::{
     AckStatus, LinkState, SerialFrame, SerialFrameDecoder, SerialMessage,

@@ -3,6 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::wire::calibration::{Calibration, CalibrationError, ChannelCalibration, DacEncoding};
+
 /// Which D/A backend.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -185,4 +187,22 @@ pub struct CalibrationConfig {
     pub dac_min_v: f64,
     /// Amplifier input volts at the highest DAC code (> `dac_min_v`).
     pub dac_max_v: f64,
+}
+
+/// The calibration of `[backend.calibration]`: the same DAC for the three channels, two's
+/// complement codes (CANopen 0x6411 is INTEGER16; the serial bridge gets them
+/// sign-extended).
+///
+/// # Errors
+/// The first channel whose parameters the calibration refuses (e.g. more than 16 bits).
+pub fn calibration_from(c: &CalibrationConfig) -> Result<Calibration, CalibrationError> {
+    let ch = |i: usize| ChannelCalibration {
+        amp_gain_v_per_v: c.gain_v_per_v[i],
+        amp_offset_v: c.offset_v[i],
+        dac_min_v: c.dac_min_v,
+        dac_max_v: c.dac_max_v,
+        dac_bits: c.dac_bits,
+        encoding: DacEncoding::TwosComplement,
+    };
+    Calibration::new([ch(0), ch(1), ch(2)])
 }

@@ -37,7 +37,7 @@ use crate::actuation::{
 
 pub use backend::{
     BackendConfig, BackendKind, CAN_BITRATES, CalibrationConfig, CanConfig, CanOpenSettings,
-    SerialConfig, SlcanConfig,
+    SerialConfig, SlcanConfig, calibration_from,
 };
 pub use error::ConfigError;
 pub use source::{EmbeddedResolver, FsResolver, IncludeResolver, Provenance};

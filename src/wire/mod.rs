@@ -5,10 +5,12 @@
 //! The controller's link drivers ([`crate::backend`]) and `hil-sim` (the far end) use the same
 //! codecs; the fuzz targets exercise them directly.
 //!
+//! - [`calibration`]: high voltage ↔ amplifier input ↔ DAC code, per channel;
 //! - [`canopen`]: the CiA 301 / CiA 401 subset, one file per service;
 //! - [`serial_frame`]: the binary protocol of the serial D/A bridge (`docs/serial-protocol.md`);
 //! - [`slcan`]: the Lawicel ASCII protocol of serial-line CAN adapters, both directions;
 
+pub mod calibration;
 pub mod canopen;
 pub mod serial_frame;
 pub mod slcan;

@@ -19,7 +19,7 @@ pub struct StartupConfig {
     pub controller: NodeId,
     /// The controller's heartbeat producer period, ms (≥ 1).
     pub heartbeat_period_ms: u16,
-    /// The DAC code for 0 V high voltage, per channel ([`crate::backend::calibration`]'s
+    /// The DAC code for 0 V high voltage, per channel ([`crate::wire::calibration`]'s
     /// `zero_code`), written as the analog output error value.
     pub zero_codes: [i32; 3],
 }
