@@ -1,5 +1,5 @@
 //! The `can` backend on a real SocketCAN interface (`vcan0`), against the CiA 401 module
-//! of `precess::backend::peer` running on a second socket in a thread (what `hil-sim --can`
+//! of `precess::wire::peer` running on a second socket in a thread (what `hil-sim --can`
 //! runs). Needs kernel CAN: behind the `vcan-tests` feature; `tests/vcan/run.sh` runs it in
 //! a small VM (`ip link add dev vcan0 type vcan; ip link set up vcan0`).
 #![cfg(feature = "vcan-tests")]
@@ -9,12 +9,12 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use precess::backend::can_backend::{self, CanLink, CanOpenParams, CanSettings};
-use precess::backend::peer::{CanOpenNode, PeerEvent, SafeReason};
 use precess::backend::transport_socketcan::SocketCanLink;
 use precess::backend::{DacBackend, ErrorKind, Telemetry};
 use precess::config::CalibrationConfig;
 use precess::config::calibration_from;
 use precess::wire::canopen::{FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback};
+use precess::wire::peer::{CanOpenNode, PeerEvent, SafeReason};
 
 const IFACE: &str = "vcan0";
 

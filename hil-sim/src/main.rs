@@ -6,7 +6,7 @@
 //! ```
 //!
 //! One thread, one `poll` loop: read the wire (≤ 1 ms), answer at once with the shared
-//! codecs (`precess::backend::peer`: the serial bridge, or an SLCAN adapter in front of a
+//! codecs (`precess::wire::peer`: the serial bridge, or an SLCAN adapter in front of a
 //! CiA 401 module), step amplifier + shell every millisecond of real time, send the
 //! measured state back at `--feedback-hz`, apply the module's safe state when the
 //! controller's heartbeat / frames stop. Serves one controller after another until
@@ -25,7 +25,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use clap::{Parser, ValueEnum};
-use precess::backend::peer::{CanOpenNode, PeerEvent, SerialBridge};
 use precess::backend::sim::{SimBackend, SimFidelity};
 use precess::backend::transport_serial::{SerialIo, poll_read};
 use precess::backend::{DacBackend, Telemetry};
@@ -40,6 +39,7 @@ use precess::wire::calibration::{Calibration, Channel};
 use precess::wire::canopen::{
     self, CanFrame, FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback,
 };
+use precess::wire::peer::{CanOpenNode, PeerEvent, SerialBridge};
 use precess::wire::serial_frame::{SerialFrameDecoder, SerialMessage};
 use precess::wire::slcan::{SlcanCommand, SlcanCommandParser, SlcanReply};
 

@@ -7,7 +7,6 @@
 pub mod can_backend;
 pub mod factory;
 pub mod io_thread;
-pub mod peer;
 pub mod serial_backend;
 pub mod slcan_backend;
 pub mod transport_serial;

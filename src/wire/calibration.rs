@@ -362,22 +362,24 @@ pub struct CalibrationReport {
     pub channels: [ChannelReport; 3],
 }
 
+/// Example figures only (gain 200 V/V, ±10 V 16-bit DAC), for the tests of the wire layer;
+/// real values come from the amplifier's manual via the configuration.
+#[cfg(test)]
+pub(crate) fn example_channel() -> ChannelCalibration {
+    ChannelCalibration {
+        amp_gain_v_per_v: 200.0,
+        amp_offset_v: 0.0,
+        dac_min_v: -10.0,
+        dac_max_v: 10.0,
+        dac_bits: 16,
+        encoding: DacEncoding::TwosComplement,
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    use super::example_channel as example;
     use super::*;
-
-    /// Example figures only (gain 200 V/V, ±10 V 16-bit DAC); real values come from the
-    /// amplifier's manual via the configuration.
-    fn example() -> ChannelCalibration {
-        ChannelCalibration {
-            amp_gain_v_per_v: 200.0,
-            amp_offset_v: 0.0,
-            dac_min_v: -10.0,
-            dac_max_v: 10.0,
-            dac_bits: 16,
-            encoding: DacEncoding::TwosComplement,
-        }
-    }
 
     #[test]
     fn validation_names_channel_and_value() {
