@@ -211,10 +211,10 @@ impl Plant {
         self.tick += 1;
     }
 
-    fn sample(&mut self) -> precess::backend::ShellSample {
+    fn sample(&mut self) -> precess::model::ShellSample {
         match self.shell.telemetry() {
             Telemetry::Simulated(s) => s,
-            _ => precess::backend::ShellSample::default(),
+            _ => precess::model::ShellSample::default(),
         }
     }
 }

@@ -17,7 +17,8 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
-use super::{BackendError, ErrorKind, MeasuredSample};
+use super::{BackendError, ErrorKind};
+use crate::log::MeasuredSample;
 use crate::wire::calibration::{Calibration, Channel};
 use crate::wire::canopen::{
     self, CanFrame, CanOpenMessage, NmtCommand, NmtState, NodeId, StartupConfig, encode_heartbeat,

@@ -123,22 +123,15 @@ pub fn open_backend(
     cfg: &Config,
     opts: &HardwareOptions,
 ) -> Result<Box<dyn super::DacBackend + Send>, FactoryError> {
-    use super::sim::{SimBackend, SimFidelity};
-    use crate::config::Fidelity;
+    use super::sim::SimBackend;
     match cfg.backend.kind {
         BackendKind::Sim => {
             let shell = cfg.shell_params().map_err(|e| bad(e.to_string()))?;
             let act = cfg.actuator_params().map_err(|e| bad(e.to_string()))?;
-            let fidelity = match cfg.model.fidelity {
-                Fidelity::Dynamic => SimFidelity::Dynamic {
-                    damping_ratio: cfg.model.damping_ratio,
-                },
-                Fidelity::QuasiStatic | Fidelity::Analysis => SimFidelity::QuasiStatic,
-            };
             Ok(Box::new(SimBackend::new(
                 shell,
                 &act,
-                fidelity,
+                cfg.sim_fidelity(),
                 cfg.tick_rate_hz(),
                 0.0,
             )))

@@ -28,9 +28,8 @@ use std::time::{Duration, Instant};
 
 use crossbeam_queue::ArrayQueue;
 
-use super::{
-    BackendError, BackendNotice, DacBackend, DacWriteInfo, ErrorKind, MeasuredSample, Telemetry,
-};
+use super::{BackendError, BackendNotice, DacBackend, DacWriteInfo, ErrorKind, Telemetry};
+use crate::log::MeasuredSample;
 use crate::wire::calibration::{Calibration, Channel};
 
 /// Codes waiting for the I/O thread (capacity of the tick → I/O queue).

@@ -14,6 +14,9 @@ pub mod transport_socketcan;
 
 use std::fmt;
 
+use crate::log::MeasuredSample;
+use crate::model::ShellSample;
+
 /// What kind of failure a backend reports; the loop decides between retry and safe state on
 /// this alone.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -92,40 +95,6 @@ impl BackendError {
             source: source.into(),
         }
     }
-}
-
-/// State of the simulated shell after a tick (plain data: no allocation).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ShellSample {
-    /// θ wrapped to [0, 2π), rad.
-    pub theta_rad: f64,
-    /// θ unwrapped, rad.
-    pub theta_unwrapped_rad: f64,
-    /// Axis of maximal curvature φ ∈ (−π/2, π/2], rad.
-    pub phi_rad: f64,
-    /// Curvature magnitude k, 1/m.
-    pub k_per_m: f64,
-    /// Axial cone coordinate κm.
-    pub kappa_m: f64,
-    /// Target curvature k̄ (Voigt), 1/m.
-    pub kbar_voigt: [f64; 3],
-    /// Energy U = ½‖κ − κ̄‖².
-    pub energy: f64,
-    /// Transverse displacement of point A, m.
-    pub w_a_m: f64,
-    /// A snap-through during this tick: (fraction of the tick at the fold, Δθ rad).
-    pub snap: Option<(f64, f64)>,
-}
-
-/// Feedback measured on the far side of a hardware link (`hil-sim`, a camera rig).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct MeasuredSample {
-    /// θ, rad.
-    pub theta_rad: f64,
-    /// φ, rad.
-    pub phi_rad: f64,
-    /// w at point A, m.
-    pub w_a_m: f64,
 }
 
 /// What a backend knows about the shell after a write.

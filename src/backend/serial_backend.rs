@@ -17,7 +17,8 @@ use std::time::{Duration, Instant};
 
 use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
 use super::transport_serial::{SerialIo, io_kind};
-use super::{BackendError, ErrorKind, MeasuredSample};
+use super::{BackendError, ErrorKind};
+use crate::log::MeasuredSample;
 use crate::wire::calibration::{Calibration, Channel};
 use crate::wire::canopen::FeedbackCodes;
 use crate::wire::serial_frame::{

@@ -1,8 +1,9 @@
-//! Conversion of the validated `[shell]` and `[actuators]` tables into model parameters.
+//! Conversion of the validated `[shell]`, `[actuators]` and `[model]` tables into model
+//! parameters.
 
-use crate::model::{ActuatorParams, Material, ModelError, ShellParams};
+use crate::model::{ActuatorParams, Material, ModelError, ShellParams, SimFidelity};
 
-use super::Config;
+use super::{Config, Fidelity};
 
 impl Config {
     /// The shell of `[shell]` as model parameters (already validated; a model error here
@@ -22,5 +23,16 @@ impl Config {
     pub fn actuator_params(&self) -> Result<ActuatorParams, ModelError> {
         let a = &self.actuators;
         ActuatorParams::new(a.chi1_per_v_m, a.chi2_per_v_m, a.directions_rad)
+    }
+
+    /// The simulated shell's model for `[model]`: `dynamic` with its damping ratio, else the
+    /// quasi-static tracker (also for `analysis`). Used by the `sim` backend and `hil-sim`.
+    pub fn sim_fidelity(&self) -> SimFidelity {
+        match self.model.fidelity {
+            Fidelity::Dynamic => SimFidelity::Dynamic {
+                damping_ratio: self.model.damping_ratio,
+            },
+            Fidelity::QuasiStatic | Fidelity::Analysis => SimFidelity::QuasiStatic,
+        }
     }
 }

@@ -150,7 +150,7 @@ pub struct ShellState {
 
 impl ShellState {
     /// The message for a simulated shell sample at run time `t_s`.
-    pub fn from_sample(t_s: f64, s: &crate::backend::ShellSample) -> Self {
+    pub fn from_sample(t_s: f64, s: &crate::model::ShellSample) -> Self {
         Self {
             t_s,
             theta_rad: s.theta_rad,
@@ -164,6 +164,18 @@ impl ShellState {
             snap: s.snap.is_some(),
         }
     }
+}
+
+/// Feedback measured on the far side of a hardware link (`hil-sim`, a camera rig), as a
+/// backend hands it to the loop: the data of [`ShellMeasured`] without its time.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MeasuredSample {
+    /// θ, rad.
+    pub theta_rad: f64,
+    /// φ, rad.
+    pub phi_rad: f64,
+    /// w at point A, m.
+    pub w_a_m: f64,
 }
 
 /// `/shell/measured`: the state reported back by `hil-sim` (or a camera rig).

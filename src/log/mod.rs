@@ -30,8 +30,8 @@ mod writer;
 
 pub use error::LogError;
 pub use messages::{
-    ActuationCommand, BackendName, DacWrite, Event, EventKind, LogLine, LoopTiming, ShellMeasured,
-    ShellState, TopicMessage, WriteResult, topics,
+    ActuationCommand, BackendName, DacWrite, Event, EventKind, LogLine, LoopTiming, MeasuredSample,
+    ShellMeasured, ShellState, TopicMessage, WriteResult, topics,
 };
 pub use record::{EventDetail, EventRecord, FaultReason, Record};
 pub use scene::{

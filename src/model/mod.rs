@@ -10,6 +10,7 @@
 //! - [`identify`]: parameters from bench measurements (eq:wkrel, eq:stabmarginforf inverted);
 //! - [`tracker`]: the quasi-static tracker with snap-through detection;
 //! - [`dynamic`]: the one-degree-of-freedom dynamic fidelity;
+//! - [`simulated`]: the shell driven by voltages, one step per tick ([`ShellSample`] out);
 //! - [`threshold`]: the actuation thresholds V̄*, V̄** (eq:rhostar, eq:thresholdUC).
 
 pub mod cone;
@@ -21,6 +22,7 @@ pub mod identify;
 pub mod params;
 pub mod piezo;
 pub mod quartic;
+pub mod simulated;
 pub mod threshold;
 pub mod tracker;
 
@@ -28,6 +30,7 @@ pub use cone::Cone;
 pub use energy::Potential;
 pub use equilibria::{Equilibria, Equilibrium, equilibria_of, wrap_tau};
 pub use params::{ActuatorParams, Material, ModelError, ShellParams};
+pub use simulated::{ShellSample, SimFidelity, SimulatedShell};
 
 /// Every equilibrium of the Voigt target curvature `kbar_voigt` = (k̄11, k̄22, 2k̄12) for a
 /// material. Errors on non-finite input.
