@@ -6,6 +6,7 @@ use std::f64::consts::PI;
 use precess::actuation::{Actuator, Cardioid, Envelope, Limits, SafetyChain};
 use precess::backend::sim::{SimBackend, SimFidelity};
 use precess::backend::{BackendError, DacBackend, ErrorKind};
+use precess::config::BackendKind;
 use precess::model::piezo::cardioid_volts;
 use precess::model::{ActuatorParams, ShellParams};
 use precess::runtime::VirtualClock;
@@ -38,14 +39,14 @@ struct Recorder {
 }
 
 impl DacBackend for Recorder {
-    fn name(&self) -> &'static str {
-        "recorder"
+    fn kind(&self) -> BackendKind {
+        BackendKind::Sim
     }
     fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
         if let Some((t, kind)) = self.fail_at
             && tick >= t
         {
-            return Err(BackendError::new(kind, "recorder", "injected"));
+            return Err(BackendError::new(kind, BackendKind::Sim, "injected"));
         }
         if self.writes.len() < 4_000_000 {
             self.writes.push((tick, volts));
@@ -120,8 +121,8 @@ fn virtual_time_runs_are_bit_identical() {
         // Drive through a wrapper that records the sim's θ after each write.
         struct Wrap<'a>(&'a mut SimBackend, &'a mut Vec<u64>);
         impl DacBackend for Wrap<'_> {
-            fn name(&self) -> &'static str {
-                "sim"
+            fn kind(&self) -> BackendKind {
+                BackendKind::Sim
             }
             fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
                 self.0.write_volts(tick, volts)?;

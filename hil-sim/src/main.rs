@@ -32,8 +32,8 @@ use precess::config::calibration_from;
 use precess::config::{BackendKind, Config, Fidelity};
 use precess::log::messages::EventKind;
 use precess::log::{
-    ActuationCommand, BackendName, DacWrite, EventDetail, LogOptions, LogSender, LogWriter, Record,
-    ShellState, WriteResult,
+    ActuationCommand, DacWrite, EventDetail, LogOptions, LogSender, LogWriter, Record, ShellState,
+    WriteResult,
 };
 use precess::wire::calibration::{Calibration, Channel};
 use precess::wire::canopen::{
@@ -246,7 +246,7 @@ struct Sim {
     bad_frames: u64,
     writes: u64,
     last_valid_ns: Option<u64>,
-    backend: BackendName,
+    backend: BackendKind,
 }
 
 impl Sim {
@@ -594,7 +594,7 @@ fn run(a: Args) -> Result<(), Failure> {
             Wire::Can {
                 node: CanOpenNode::new(node, cal),
             },
-            BackendName::Can,
+            BackendKind::Can,
         )
     } else {
         let port = if a.pty {
@@ -607,7 +607,15 @@ fn run(a: Args) -> Result<(), Failure> {
                 Protocol::Serial => cfg.backend.serial.as_ref().map_or(115_200, |s| s.baud),
             };
             Port::Serial(
-                SerialIo::open("hil-sim", p, baud).map_err(|e| Failure::Runtime(e.to_string()))?,
+                SerialIo::open(
+                    match protocol {
+                        Protocol::Slcan => BackendKind::Slcan,
+                        Protocol::Serial => BackendKind::Serial,
+                    },
+                    p,
+                    baud,
+                )
+                .map_err(|e| Failure::Runtime(e.to_string()))?,
             )
         } else {
             return Err(Failure::BadInput(
@@ -621,7 +629,7 @@ fn run(a: Args) -> Result<(), Failure> {
                     dec: SerialFrameDecoder::new(),
                     bridge: SerialBridge::new(cal, heartbeat_ms.saturating_mul(2)),
                 },
-                BackendName::Serial,
+                BackendKind::Serial,
             ),
             Protocol::Slcan => (
                 port,
@@ -630,7 +638,7 @@ fn run(a: Args) -> Result<(), Failure> {
                     open: false,
                     node: CanOpenNode::new(node, cal),
                 },
-                BackendName::Slcan,
+                BackendKind::Slcan,
             ),
         }
     };

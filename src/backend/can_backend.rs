@@ -18,6 +18,7 @@ use std::time::{Duration, Instant};
 
 use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
 use super::{BackendError, ErrorKind};
+use crate::config::BackendKind;
 use crate::log::MeasuredSample;
 use crate::wire::calibration::{Calibration, Channel};
 use crate::wire::canopen::{
@@ -89,7 +90,7 @@ pub struct CanSettings {
 /// an SDO is not answered, `Protocol` if one is aborted.
 pub fn open(s: &CanSettings) -> Result<HwBackend, BackendError> {
     let link = super::transport_socketcan::SocketCanLink::open(&s.interface)?;
-    start("can", link, &s.params, &s.interface)
+    start(BackendKind::Can, link, &s.params, &s.interface)
 }
 
 /// Starts the CANopen I/O thread on `link`, waits for the start-up to finish.
@@ -97,7 +98,7 @@ pub fn open(s: &CanSettings) -> Result<HwBackend, BackendError> {
 /// # Errors
 /// The start-up's error (see the module docs).
 pub fn start<L: CanLink>(
-    name: &'static str,
+    kind: BackendKind,
     link: L,
     p: &CanOpenParams,
     device: &str,
@@ -110,16 +111,16 @@ pub fn start<L: CanLink>(
         heartbeat_period_ms: p.heartbeat_ms,
         zero_codes,
     };
-    let sdos = startup_sdos(&startup).map_err(|e| BackendError::new(ErrorKind::Other, name, e))?;
+    let sdos = startup_sdos(&startup).map_err(|e| BackendError::new(ErrorKind::Other, kind, e))?;
     let shared = Shared::new();
     let (tx, rx) = mpsc::channel();
     let sh = Arc::clone(&shared);
     let params = *p;
     let thread = std::thread::Builder::new()
-        .name(format!("{name}-io"))
+        .name(format!("{kind}-io"))
         .spawn(move || {
             let mut m = Master {
-                name,
+                kind,
                 link,
                 shared: sh,
                 p: params,
@@ -138,8 +139,8 @@ pub fn start<L: CanLink>(
             }
             m.shared.exited.store(true, Ordering::SeqCst);
         })
-        .map_err(|e| BackendError::new(ErrorKind::Other, name, e))?;
-    let thread = await_startup(name, &rx, Duration::from_secs(10), &shared, thread)?;
+        .map_err(|e| BackendError::new(ErrorKind::Other, kind, e))?;
+    let thread = await_startup(kind, &rx, Duration::from_secs(10), &shared, thread)?;
     let summary = format!(
         "CANopen module {} on {device}: start-up SDOs acknowledged (error value = 0 V codes \
          {zero_codes:?}, error mode 1, consumer heartbeat {} ms of node {}), NMT start sent",
@@ -148,12 +149,12 @@ pub fn start<L: CanLink>(
         startup.controller,
     );
     Ok(HwBackend::with_report(
-        name, shared, thread, cal, p.armed, &summary,
+        kind, shared, thread, cal, p.armed, &summary,
     ))
 }
 
 struct Master<L: CanLink> {
-    name: &'static str,
+    kind: BackendKind,
     link: L,
     shared: Arc<Shared>,
     p: CanOpenParams,
@@ -171,7 +172,7 @@ fn to_i16(codes: [i32; 3]) -> [i16; 3] {
 
 impl<L: CanLink> Master<L> {
     fn err(&self, kind: ErrorKind, text: String) -> BackendError {
-        BackendError::new(kind, self.name, text)
+        BackendError::new(kind, self.kind, text)
     }
 
     fn heartbeat_if_due(&mut self, force_alive: bool) -> Result<(), BackendError> {

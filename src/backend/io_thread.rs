@@ -29,6 +29,7 @@ use std::time::{Duration, Instant};
 use crossbeam_queue::ArrayQueue;
 
 use super::{BackendError, BackendNotice, DacBackend, DacWriteInfo, ErrorKind, Telemetry};
+use crate::config::BackendKind;
 use crate::log::MeasuredSample;
 use crate::wire::calibration::{Calibration, Channel};
 
@@ -149,7 +150,7 @@ impl Shared {
     }
 
     /// The latched error as a [`BackendError`] (allocates: error path only).
-    pub fn error(&self, backend: &'static str) -> Option<BackendError> {
+    pub fn error(&self, backend: BackendKind) -> Option<BackendError> {
         let kind = self.error_kind()?;
         let text = self
             .error_text
@@ -212,7 +213,7 @@ impl Shared {
 /// [`slcan_backend::open`](super::slcan_backend::open) and
 /// [`can_backend::open`](super::can_backend::open).
 pub struct HwBackend {
-    name: &'static str,
+    kind: BackendKind,
     shared: Arc<Shared>,
     thread: Option<JoinHandle<()>>,
     cal: Calibration,
@@ -228,7 +229,7 @@ pub struct HwBackend {
 impl HwBackend {
     /// Wraps a started I/O thread. `notices` are handed to the loop first (start-up report).
     pub(crate) fn new(
-        name: &'static str,
+        kind: BackendKind,
         shared: Arc<Shared>,
         thread: JoinHandle<()>,
         cal: Calibration,
@@ -241,7 +242,7 @@ impl HwBackend {
             notices.push_back(BackendNotice::Armed);
         }
         Self {
-            name,
+            kind,
             shared,
             thread: Some(thread),
             cal,
@@ -286,15 +287,15 @@ impl Drop for HwBackend {
             eprintln!(
                 "note: backend {}: {over} queued code sets were superseded before the link \
                  sent them (link slower than the tick)",
-                self.name
+                self.kind
             );
         }
     }
 }
 
 impl DacBackend for HwBackend {
-    fn name(&self) -> &'static str {
-        self.name
+    fn kind(&self) -> BackendKind {
+        self.kind
     }
 
     fn write_volts(&mut self, _tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
@@ -313,13 +314,13 @@ impl DacBackend for HwBackend {
             volts: qv,
             disarmed,
         });
-        if let Some(e) = self.shared.error(self.name) {
+        if let Some(e) = self.shared.error(self.kind) {
             return Err(e);
         }
         if self.shared.exited.load(Ordering::SeqCst) {
             return Err(BackendError::new(
                 ErrorKind::Disconnected,
-                self.name,
+                self.kind,
                 "the I/O thread has stopped",
             ));
         }
@@ -343,10 +344,10 @@ impl DacBackend for HwBackend {
                 return Ok(());
             }
             if self.shared.exited.load(Ordering::SeqCst) {
-                return Err(self.shared.error(self.name).unwrap_or_else(|| {
+                return Err(self.shared.error(self.kind).unwrap_or_else(|| {
                     BackendError::new(
                         ErrorKind::Disconnected,
-                        self.name,
+                        self.kind,
                         "the I/O thread has stopped",
                     )
                 }));
@@ -354,7 +355,7 @@ impl DacBackend for HwBackend {
             if t0.elapsed() > SAFE_STATE_TIMEOUT {
                 return Err(BackendError::new(
                     ErrorKind::Timeout,
-                    self.name,
+                    self.kind,
                     format!(
                         "0 V codes not confirmed within {} ms",
                         SAFE_STATE_TIMEOUT.as_millis()
@@ -416,7 +417,7 @@ impl Every {
 /// Waits up to `timeout` for the I/O thread's start-up result; on failure or time-out the
 /// thread is told to stop and is joined, and the error returned.
 pub(crate) fn await_startup(
-    name: &'static str,
+    kind: BackendKind,
     startup: &std::sync::mpsc::Receiver<Result<(), BackendError>>,
     timeout: Duration,
     shared: &Shared,
@@ -425,7 +426,7 @@ pub(crate) fn await_startup(
     let started = startup.recv_timeout(timeout).unwrap_or_else(|_| {
         Err(BackendError::new(
             ErrorKind::Timeout,
-            name,
+            kind,
             "start-up did not finish",
         ))
     });
@@ -443,25 +444,25 @@ impl HwBackend {
     /// A started backend whose first notice is `summary` followed by the calibration
     /// report (also printed on stderr).
     pub(crate) fn with_report(
-        name: &'static str,
+        kind: BackendKind,
         shared: Arc<Shared>,
         thread: JoinHandle<()>,
         cal: Calibration,
         armed: bool,
         summary: &str,
     ) -> Self {
-        let text = calibration_text(name, &cal);
+        let text = calibration_text(kind, &cal);
         eprint!("{text}");
         let notice = BackendNotice::Info(format!(
             "{summary}; {}",
             text.trim_end().replace('\n', "; ")
         ));
-        Self::new(name, shared, thread, cal, armed, vec![notice])
+        Self::new(kind, shared, thread, cal, armed, vec![notice])
     }
 }
 
 /// The calibration report as text lines (stderr and the `info` event).
-pub fn calibration_text(backend: &str, cal: &Calibration) -> String {
+pub fn calibration_text(backend: BackendKind, cal: &Calibration) -> String {
     let mut s = String::new();
     for c in cal.report().channels {
         s.push_str(&format!(

@@ -14,6 +14,7 @@ pub mod transport_socketcan;
 
 use std::fmt;
 
+use crate::config::BackendKind;
 use crate::log::MeasuredSample;
 use crate::model::ShellSample;
 
@@ -75,8 +76,8 @@ impl crate::wire::canopen::CanOpenError {
 pub struct BackendError {
     /// What kind of failure this is.
     pub kind: ErrorKind,
-    /// Which backend reported it (`sim`, `can`, `slcan`, `serial`).
-    pub backend: &'static str,
+    /// Which backend reported it.
+    pub backend: BackendKind,
     /// The implementation's own error.
     #[source]
     pub source: Box<dyn std::error::Error + Send + Sync + 'static>,
@@ -86,7 +87,7 @@ impl BackendError {
     /// Wraps an implementation error with its kind.
     pub fn new(
         kind: ErrorKind,
-        backend: &'static str,
+        backend: BackendKind,
         source: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
     ) -> Self {
         Self {
@@ -141,8 +142,8 @@ pub mod sim;
 /// inside the hard window). `safe_state` drives every channel to 0 V; it is called on stop,
 /// on signals and after errors, and must be safe to call more than once.
 pub trait DacBackend {
-    /// Short stable name (`sim`, `can`, `slcan`, `serial`).
-    fn name(&self) -> &'static str;
+    /// Which backend this is (the `backend` of `/dac/write`).
+    fn kind(&self) -> BackendKind;
     /// Writes the three channel voltages (high-voltage side, volts) for tick `tick`.
     fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError>;
     /// Drives all channels to 0 V.
@@ -162,8 +163,8 @@ pub trait DacBackend {
 }
 
 impl<T: DacBackend + ?Sized> DacBackend for &mut T {
-    fn name(&self) -> &'static str {
-        (**self).name()
+    fn kind(&self) -> BackendKind {
+        (**self).kind()
     }
     fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
         (**self).write_volts(tick, volts)
@@ -183,8 +184,8 @@ impl<T: DacBackend + ?Sized> DacBackend for &mut T {
 }
 
 impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
-    fn name(&self) -> &'static str {
-        (**self).name()
+    fn kind(&self) -> BackendKind {
+        (**self).kind()
     }
     fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
         (**self).write_volts(tick, volts)

@@ -18,6 +18,7 @@ use std::time::{Duration, Instant};
 use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
 use super::transport_serial::{SerialIo, io_kind};
 use super::{BackendError, ErrorKind};
+use crate::config::BackendKind;
 use crate::log::MeasuredSample;
 use crate::wire::calibration::{Calibration, Channel};
 use crate::wire::canopen::FeedbackCodes;
@@ -25,7 +26,7 @@ use crate::wire::serial_frame::{
     AckStatus, LinkState, SerialFrame, SerialFrameDecoder, SerialMessage,
 };
 
-const NAME: &str = "serial";
+const KIND: BackendKind = BackendKind::Serial;
 
 /// An ACK (status) or NACK (text) for a sequence number.
 type Answer = (u16, Result<AckStatus, String>);
@@ -51,7 +52,7 @@ pub struct SerialSettings {
 /// `Disconnected` if the port cannot be opened, `Timeout` if the bridge does not answer,
 /// `Protocol` if it answers wrongly.
 pub fn open(s: &SerialSettings) -> Result<HwBackend, BackendError> {
-    let io = SerialIo::open(NAME, &s.port, s.baud)?;
+    let io = SerialIo::open(KIND, &s.port, s.baud)?;
     let shared = Shared::new();
     let (tx, rx) = mpsc::channel();
     let sh = Arc::clone(&shared);
@@ -69,14 +70,14 @@ pub fn open(s: &SerialSettings) -> Result<HwBackend, BackendError> {
             }
             link.shared.exited.store(true, Ordering::SeqCst);
         })
-        .map_err(|e| BackendError::new(ErrorKind::Other, NAME, e))?;
-    let thread = await_startup(NAME, &rx, Duration::from_secs(5), &shared, thread)?;
+        .map_err(|e| BackendError::new(ErrorKind::Other, KIND, e))?;
+    let thread = await_startup(KIND, &rx, Duration::from_secs(5), &shared, thread)?;
     let summary = format!(
         "serial bridge on {} answered the start-up handshake",
         s.port
     );
     Ok(HwBackend::with_report(
-        NAME, shared, thread, cal, s.armed, &summary,
+        KIND, shared, thread, cal, s.armed, &summary,
     ))
 }
 
@@ -115,7 +116,7 @@ impl Link {
         self.io.write_all(f.as_bytes()).map_err(|e| {
             BackendError::new(
                 io_kind(&e),
-                NAME,
+                KIND,
                 format!("write to {}: {e}", self.io.path()),
             )
         })?;
@@ -131,7 +132,7 @@ impl Link {
                 ErrorKind::Timeout => ErrorKind::Other,
                 k => k,
             };
-            BackendError::new(kind, NAME, format!("read from {}: {e}", self.io.path()))
+            BackendError::new(kind, KIND, format!("read from {}: {e}", self.io.path()))
         })?;
         let mut acks = Vec::new();
         if n == 0 {
@@ -186,7 +187,7 @@ impl Link {
                     if s == seq {
                         return match r {
                             Ok(_) => Ok(()),
-                            Err(t) => Err(BackendError::new(ErrorKind::Protocol, NAME, t)),
+                            Err(t) => Err(BackendError::new(ErrorKind::Protocol, KIND, t)),
                         };
                     }
                 }
@@ -194,7 +195,7 @@ impl Link {
         }
         Err(BackendError::new(
             ErrorKind::Timeout,
-            NAME,
+            KIND,
             format!(
                 "no ACK to ZERO from the bridge on {} within {} ms (3 tries)",
                 self.io.path(),
@@ -288,7 +289,7 @@ impl Link {
             };
             for (seq, r) in self.pump(wait)? {
                 if let Err(t) = r {
-                    return Err(BackendError::new(ErrorKind::Protocol, NAME, t));
+                    return Err(BackendError::new(ErrorKind::Protocol, KIND, t));
                 }
                 if let Some(i) = self.in_flight.iter().position(|(s, _)| *s == seq) {
                     self.in_flight.drain(..=i);
@@ -300,7 +301,7 @@ impl Link {
             {
                 return Err(BackendError::new(
                     ErrorKind::Timeout,
-                    NAME,
+                    KIND,
                     format!(
                         "no ACK for SET seq {seq} within {} ms",
                         self.ack_timeout.as_millis()

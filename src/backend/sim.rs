@@ -3,6 +3,7 @@
 //! `dynamic` model when configured). Cannot fail; needs no arming.
 
 use super::{BackendError, DacBackend, Telemetry};
+use crate::config::BackendKind;
 use crate::model::simulated::{ShellSample, SimulatedShell};
 use crate::model::{ActuatorParams, ShellParams};
 
@@ -40,8 +41,8 @@ impl SimBackend {
 }
 
 impl DacBackend for SimBackend {
-    fn name(&self) -> &'static str {
-        "sim"
+    fn kind(&self) -> BackendKind {
+        BackendKind::Sim
     }
 
     fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {

@@ -15,10 +15,11 @@ use super::can_backend::{CanLink, CanOpenParams, start};
 use super::io_thread::{HwBackend, ack_timeout};
 use super::transport_serial::{SerialIo, io_kind};
 use super::{BackendError, ErrorKind};
+use crate::config::BackendKind;
 use crate::wire::canopen::CanFrame;
 use crate::wire::slcan::{SlcanBitrate, SlcanCommand, SlcanEvent, SlcanParser, SlcanReply};
 
-const NAME: &str = "slcan";
+const KIND: BackendKind = BackendKind::Slcan;
 
 /// Settings of the slcan backend (from `[backend.slcan]`, `--port`, `--arm`).
 #[derive(Debug, Clone)]
@@ -40,8 +41,8 @@ pub struct SlcanSettings {
 /// start-up's error (see [`super::can_backend`]).
 pub fn open(s: &SlcanSettings) -> Result<HwBackend, BackendError> {
     let bitrate = SlcanBitrate::from_bps(s.bitrate)
-        .map_err(|e| BackendError::new(ErrorKind::Other, NAME, e))?;
-    let io = SerialIo::open(NAME, &s.port, s.baud)?;
+        .map_err(|e| BackendError::new(ErrorKind::Other, KIND, e))?;
+    let io = SerialIo::open(KIND, &s.port, s.baud)?;
     let link = SlcanLink {
         io,
         parser: SlcanParser::new(),
@@ -49,7 +50,7 @@ pub fn open(s: &SlcanSettings) -> Result<HwBackend, BackendError> {
         bitrate,
         ack_timeout: ack_timeout(u32::from(s.params.heartbeat_ms)),
     };
-    start(NAME, link, &s.params, &s.port)
+    start(KIND, link, &s.params, &s.port)
 }
 
 /// CAN frames over an SLCAN adapter.
@@ -68,7 +69,7 @@ impl SlcanLink {
         self.io.write_all(line.as_bytes()).map_err(|e| {
             BackendError::new(
                 io_kind(&e),
-                NAME,
+                KIND,
                 format!("write to {}: {e}", self.io.path()),
             )
         })?;
@@ -85,7 +86,7 @@ impl SlcanLink {
                     self.pending.pop_front();
                     return Err(BackendError::new(
                         ErrorKind::Protocol,
-                        NAME,
+                        KIND,
                         "the adapter answered BEL (command refused)",
                     ));
                 }
@@ -105,7 +106,7 @@ impl SlcanLink {
                 ErrorKind::Timeout => ErrorKind::Other,
                 k => k,
             };
-            BackendError::new(kind, NAME, format!("read from {}: {e}", self.io.path()))
+            BackendError::new(kind, KIND, format!("read from {}: {e}", self.io.path()))
         })?;
         self.parser.push(&buf[..n]);
         Ok(())
@@ -122,7 +123,7 @@ impl SlcanLink {
             if t0.elapsed() > self.ack_timeout {
                 return Err(BackendError::new(
                     ErrorKind::Timeout,
-                    NAME,
+                    KIND,
                     format!(
                         "the adapter on {} did not answer {:?} within {} ms",
                         self.io.path(),

@@ -8,6 +8,7 @@ use std::os::fd::AsRawFd;
 use std::time::Duration;
 
 use super::{BackendError, ErrorKind};
+use crate::config::BackendKind;
 
 /// An open serial device.
 pub struct SerialIo {
@@ -45,7 +46,7 @@ impl SerialIo {
     ///
     /// # Errors
     /// `Disconnected` if the device does not exist or cannot be opened.
-    pub fn open(backend: &'static str, path: &str, baud: u32) -> Result<Self, BackendError> {
+    pub fn open(backend: BackendKind, path: &str, baud: u32) -> Result<Self, BackendError> {
         let port = serialport::new(path, baud)
             .timeout(Duration::from_millis(100))
             .open_native()

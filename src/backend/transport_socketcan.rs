@@ -14,9 +14,10 @@ use socketcan::{CanSocket, EmbeddedFrame, Frame, Socket, SocketOptions, Standard
 
 use super::can_backend::CanLink;
 use super::{BackendError, ErrorKind};
+use crate::config::BackendKind;
 use crate::wire::canopen::CanFrame;
 
-const NAME: &str = "can";
+const KIND: BackendKind = BackendKind::Can;
 /// `CAN_ERR_BUSOFF` of <linux/can/error.h>.
 const CAN_ERR_BUSOFF: u32 = 0x40;
 
@@ -72,7 +73,7 @@ impl SocketCanLink {
         let sock = CanSocket::open(iface).map_err(|e| {
             BackendError::new(
                 ErrorKind::Disconnected,
-                NAME,
+                KIND,
                 format!("cannot open CAN interface {iface}: {e}"),
             )
         })?;
@@ -103,7 +104,7 @@ impl CanLink for SocketCanLink {
 
     fn send(&mut self, frame: &CanFrame) -> Result<(), BackendError> {
         let f = to_socketcan(frame)
-            .ok_or_else(|| BackendError::new(ErrorKind::Other, NAME, "frame not representable"))?;
+            .ok_or_else(|| BackendError::new(ErrorKind::Other, KIND, "frame not representable"))?;
         match self.sock.write_frame(&f) {
             Ok(()) => {
                 self.enobufs_since = None;
@@ -115,7 +116,7 @@ impl CanLink for SocketCanLink {
                     if since.elapsed() > self.timeout {
                         Err(BackendError::new(
                             ErrorKind::Timeout,
-                            NAME,
+                            KIND,
                             format!(
                                 "{}: transmit queue full for {} ms (nobody acknowledges?): {e}",
                                 self.iface,
@@ -128,7 +129,7 @@ impl CanLink for SocketCanLink {
                 }
                 kind => Err(BackendError::new(
                     kind,
-                    NAME,
+                    KIND,
                     format!("write to {}: {e}", self.iface),
                 )),
             },
@@ -142,7 +143,7 @@ impl CanLink for SocketCanLink {
                 if ef.error_bits() & CAN_ERR_BUSOFF != 0 {
                     Err(BackendError::new(
                         ErrorKind::BusOff,
-                        NAME,
+                        KIND,
                         format!("{}: the CAN controller went bus-off", self.iface),
                     ))
                 } else {
@@ -162,7 +163,7 @@ impl CanLink for SocketCanLink {
             }
             Err(e) => Err(BackendError::new(
                 kind_of(&e),
-                NAME,
+                KIND,
                 format!("read from {}: {e}", self.iface),
             )),
         }

@@ -1,12 +1,16 @@
 //! `[backend]` and its sub-tables: which D/A backend, its device settings and the
 //! calibration of the D/A chain.
 
+use std::fmt;
+
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::wire::calibration::{Calibration, CalibrationError, ChannelCalibration, DacEncoding};
 
-/// Which D/A backend.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+/// Which D/A backend: `backend.kind` in the config, what `DacBackend::kind` reports, and the
+/// `backend` field of `/dac/write` (the same lower-case names in TOML, JSON and the schema).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum BackendKind {
     /// The UC model in-process (default; no arming).
@@ -21,7 +25,7 @@ pub enum BackendKind {
 }
 
 impl BackendKind {
-    /// The config spelling.
+    /// The config spelling (also the JSON value and the name in messages).
     pub fn as_str(self) -> &'static str {
         match self {
             BackendKind::Sim => "sim",
@@ -29,6 +33,12 @@ impl BackendKind {
             BackendKind::Slcan => "slcan",
             BackendKind::Serial => "serial",
         }
+    }
+}
+
+impl fmt::Display for BackendKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
     }
 }
 

@@ -505,8 +505,8 @@ impl Probe<'_> {
 }
 
 impl DacBackend for Probe<'_> {
-    fn name(&self) -> &'static str {
-        self.inner.name()
+    fn kind(&self) -> BackendKind {
+        self.inner.kind()
     }
     fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
         self.inner.write_volts(tick, volts)?;
@@ -563,7 +563,7 @@ fn drive(
     let env = actuator.envelope;
     let plateau = [env.ramp_in_ticks(), env.stop_tick()];
     let total_ticks = env.end_tick() + 1;
-    let backend_name = backend.name();
+    let backend_name = backend.kind().as_str();
     let mut probe = Probe {
         inner: backend,
         cone: Cone::new(shell.material),

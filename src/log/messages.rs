@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use super::record::EventDetail;
 use crate::backend::ErrorKind;
+use crate::config::BackendKind;
 
 /// Topic names, one constant per channel of a run log.
 pub mod topics {
@@ -60,20 +61,6 @@ pub struct ActuationCommand {
     pub slew_limited: [bool; 3],
 }
 
-/// Which D/A backend performed a write.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum BackendName {
-    /// The in-process simulated backend.
-    Sim,
-    /// SocketCAN (CANopen CiA 401).
-    Can,
-    /// CANopen frames through a serial-line CAN adapter.
-    Slcan,
-    /// The binary serial D/A bridge protocol.
-    Serial,
-}
-
 /// Outcome of one backend write.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -112,7 +99,7 @@ pub struct DacWrite {
     /// Run time τ in seconds.
     pub t_s: f64,
     /// The backend written to.
-    pub backend: BackendName,
+    pub backend: BackendKind,
     /// The backend's sequence number of this write.
     pub sequence: u64,
     /// DAC codes per channel.

@@ -30,7 +30,7 @@ mod writer;
 
 pub use error::LogError;
 pub use messages::{
-    ActuationCommand, BackendName, DacWrite, Event, EventKind, LogLine, LoopTiming, MeasuredSample,
+    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, MeasuredSample,
     ShellMeasured, ShellState, TopicMessage, WriteResult, topics,
 };
 pub use record::{EventDetail, EventRecord, FaultReason, Record};

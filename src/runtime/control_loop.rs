@@ -13,8 +13,7 @@ use std::time::Instant;
 use crate::actuation::{Actuator, ChainOutput};
 use crate::backend::{BackendError, BackendNotice, DacBackend, ErrorKind, Telemetry};
 use crate::log::messages::{
-    ActuationCommand, BackendName, DacWrite, EventKind, LoopTiming, ShellMeasured, ShellState,
-    WriteResult,
+    ActuationCommand, DacWrite, EventKind, LoopTiming, ShellMeasured, ShellState, WriteResult,
 };
 use crate::log::{EventDetail, FaultReason, LogSender, Record};
 
@@ -178,15 +177,6 @@ impl Logger<'_> {
     }
 }
 
-fn backend_name(name: &str) -> BackendName {
-    match name {
-        "can" => BackendName::Can,
-        "slcan" => BackendName::Slcan,
-        "serial" => BackendName::Serial,
-        _ => BackendName::Sim,
-    }
-}
-
 /// `/dac/write` for backends that report what they put on the wire; notices to `/events`.
 fn log_backend<B: DacBackend + ?Sized>(
     backend: &mut B,
@@ -205,7 +195,7 @@ fn log_backend<B: DacBackend + ?Sized>(
             lt,
             DacWrite {
                 t_s,
-                backend: backend_name(backend.name()),
+                backend: backend.kind(),
                 sequence: w.sequence,
                 codes: w.codes,
                 volts: w.volts,

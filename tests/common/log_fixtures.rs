@@ -5,9 +5,10 @@
 
 use std::path::PathBuf;
 
+use precess::config::BackendKind;
 use precess::log::{
-    ActuationCommand, BackendName, DacWrite, EventDetail, EventKind, FaultReason, LogLine,
-    LoopTiming, Record, SceneUpdate, ShellMeasured, ShellState, WriteResult,
+    ActuationCommand, DacWrite, EventDetail, EventKind, FaultReason, LogLine, LoopTiming, Record,
+    SceneUpdate, ShellMeasured, ShellState, WriteResult,
 };
 
 /// A fresh, empty scratch directory for one test.
@@ -52,7 +53,7 @@ pub fn command(i: u64) -> ActuationCommand {
 pub fn dac_write(i: u64) -> DacWrite {
     DacWrite {
         t_s: t_s(i),
-        backend: BackendName::Slcan,
+        backend: BackendKind::Slcan,
         sequence: i,
         codes: [i as i32, -(i as i32), 32767],
         volts: [1.0, 2.0, 3.0],
