@@ -8,8 +8,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use precess::backend::can_backend::{self, CanLink, CanOpenParams, CanSettings};
-use precess::backend::transport_socketcan::SocketCanLink;
+use precess::backend::link::can::{self as can_backend, CanOpenParams, CanSettings};
+use precess::backend::transport::CanLink;
+use precess::backend::transport::SocketCanLink;
 use precess::backend::{DacBackend, ErrorKind, Telemetry};
 use precess::config::CalibrationConfig;
 use precess::config::calibration_from;

@@ -26,7 +26,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use clap::{Parser, ValueEnum};
 use precess::backend::sim::{SimBackend, SimFidelity};
-use precess::backend::transport_serial::{SerialIo, poll_read};
+use precess::backend::transport::{SerialIo, poll_read};
 use precess::backend::{DacBackend, Telemetry};
 use precess::config::calibration_from;
 use precess::config::{BackendKind, Config, Fidelity};
@@ -122,7 +122,7 @@ enum Failure {
 enum Port {
     Pty(OwnedFd),
     Serial(SerialIo),
-    Can(precess::backend::transport_socketcan::SocketCanLink),
+    Can(precess::backend::transport::SocketCanLink),
 }
 
 impl Port {
@@ -366,7 +366,7 @@ impl Sim {
     fn send_can(&mut self, f: &CanFrame) {
         match &mut self.port {
             Port::Can(link) => {
-                let _ = precess::backend::can_backend::CanLink::send(link, f);
+                let _ = precess::backend::transport::CanLink::send(link, f);
             }
             p => {
                 let line = SlcanReply::Frame {
@@ -587,7 +587,7 @@ fn run(a: Args) -> Result<(), Failure> {
     }
 
     let (port, wire, backend) = if let Some(iface) = &a.can {
-        let link = precess::backend::transport_socketcan::SocketCanLink::open(iface)
+        let link = precess::backend::transport::SocketCanLink::open(iface)
             .map_err(|e| Failure::Runtime(e.to_string()))?;
         (
             Port::Can(link),
@@ -713,7 +713,7 @@ fn run(a: Args) -> Result<(), Failure> {
         let until_step = (sim.plant.tick * STEP_NS).saturating_sub(now);
         let timeout = Duration::from_nanos(until_step.clamp(100_000, 1_000_000));
         if let Port::Can(link) = &mut sim.port {
-            match precess::backend::can_backend::CanLink::recv(link, timeout) {
+            match precess::backend::transport::CanLink::recv(link, timeout) {
                 Ok(Some(f)) => sim.on_can_frame(&f),
                 Ok(None) => {}
                 Err(e) => {

@@ -1,10 +1,10 @@
 //! Builds a hardware backend from a validated configuration (the trait only does I/O).
 
 use super::BackendError;
-use super::can_backend::{self, CanOpenParams, CanSettings};
-use super::io_thread::HwBackend;
-use super::serial_backend::{self, SerialSettings};
-use super::slcan_backend::{self, SlcanSettings};
+use super::link::can::{self, CanOpenParams, CanSettings};
+use super::link::io_thread::HwBackend;
+use super::link::serial::{self, SerialSettings};
+use super::link::slcan::{self, SlcanSettings};
 use crate::config::{BackendKind, Config, calibration_from};
 use crate::wire::canopen::NodeId;
 
@@ -62,7 +62,7 @@ pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, 
             let port = opts.port.clone().or(s.port).ok_or_else(|| {
                 bad("backend.serial.port is not set: give it in the config or with --port".into())
             })?;
-            serial_backend::open(&SerialSettings {
+            serial::open(&SerialSettings {
                 port,
                 baud: s.baud,
                 heartbeat_ms: s.heartbeat_ms,
@@ -75,7 +75,7 @@ pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, 
             let port = opts.port.clone().or(s.port.clone()).ok_or_else(|| {
                 bad("backend.slcan.port is not set: give it in the config or with --port".into())
             })?;
-            slcan_backend::open(&SlcanSettings {
+            slcan::open(&SlcanSettings {
                 port,
                 baud: s.baud,
                 bitrate: s.bitrate,
@@ -90,7 +90,7 @@ pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, 
         }
         BackendKind::Can => {
             let s = b.can.clone().unwrap_or_default();
-            can_backend::open(&CanSettings {
+            can::open(&CanSettings {
                 interface: opts.port.clone().unwrap_or(s.interface),
                 params: CanOpenParams {
                     node: node("backend.can.node_id", s.node_id)?,

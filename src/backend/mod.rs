@@ -1,16 +1,24 @@
-//! D/A backends (SPEC §6): one small trait for the role "write three voltages; go to the safe
-//! state", with an error whose [`ErrorKind`] drives the control loop's reaction.
+//! D/A backends (SPEC §6), the I/O side: one small trait for the role "write three voltages;
+//! go to the safe state", with an error whose [`ErrorKind`] drives the control loop's
+//! reaction.
 //!
 //! Configuration is out of the trait's scope: a factory builds a backend from a validated
-//! config; the trait only does I/O.
+//! config; the trait only does I/O. The protocols themselves are pure state machines in
+//! [`crate::wire`]; this module owns the threads, ports and sockets.
+//!
+//! - [`sim`]: the UC model in-process (the embedded default);
+//! - [`factory`]: a backend from a validated config;
+//! - [`link`]: the hardware link drivers (`serial`, `slcan`, `can`) and their I/O thread;
+//! - [`transport`]: the serial port and the SocketCAN socket under them.
 
-pub mod can_backend;
 pub mod factory;
-pub mod io_thread;
-pub mod serial_backend;
-pub mod slcan_backend;
-pub mod transport_serial;
-pub mod transport_socketcan;
+pub mod link;
+pub mod sim;
+pub mod transport;
+
+pub use factory::{FactoryError, HardwareOptions, open_backend, open_hardware};
+pub use link::HwBackend;
+pub use sim::SimBackend;
 
 use std::fmt;
 
@@ -133,8 +141,6 @@ pub enum BackendNotice {
     /// Free text (calibration report, start-up summary).
     Info(String),
 }
-
-pub mod sim;
 
 /// The D/A role: every call is fallible, nothing panics.
 ///

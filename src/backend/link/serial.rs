@@ -16,8 +16,8 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
-use super::transport_serial::{SerialIo, io_kind};
-use super::{BackendError, ErrorKind};
+use crate::backend::transport::{SerialIo, io_kind};
+use crate::backend::{BackendError, ErrorKind};
 use crate::config::BackendKind;
 use crate::log::MeasuredSample;
 use crate::wire::calibration::{Calibration, Channel};

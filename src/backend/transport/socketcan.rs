@@ -12,8 +12,8 @@ use std::time::{Duration, Instant};
 
 use socketcan::{CanSocket, EmbeddedFrame, Frame, Socket, SocketOptions, StandardId};
 
-use super::can_backend::CanLink;
-use super::{BackendError, ErrorKind};
+use super::CanLink;
+use crate::backend::{BackendError, ErrorKind};
 use crate::config::BackendKind;
 use crate::wire::canopen::CanFrame;
 

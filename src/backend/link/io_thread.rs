@@ -28,7 +28,7 @@ use std::time::{Duration, Instant};
 
 use crossbeam_queue::ArrayQueue;
 
-use super::{BackendError, BackendNotice, DacBackend, DacWriteInfo, ErrorKind, Telemetry};
+use crate::backend::{BackendError, BackendNotice, DacBackend, DacWriteInfo, ErrorKind, Telemetry};
 use crate::config::BackendKind;
 use crate::log::MeasuredSample;
 use crate::wire::calibration::{Calibration, Channel};
@@ -209,9 +209,8 @@ impl Shared {
 }
 
 /// A hardware backend as the loop sees it: calibration, arming, the queue to its I/O thread.
-/// Built by [`serial_backend::open`](super::serial_backend::open),
-/// [`slcan_backend::open`](super::slcan_backend::open) and
-/// [`can_backend::open`](super::can_backend::open).
+/// Built by [`serial::open`](super::serial::open), [`slcan::open`](super::slcan::open) and
+/// [`can::open`](super::can::open).
 pub struct HwBackend {
     kind: BackendKind,
     shared: Arc<Shared>,

@@ -7,7 +7,7 @@ use std::io::{self, Write};
 use std::os::fd::AsRawFd;
 use std::time::Duration;
 
-use super::{BackendError, ErrorKind};
+use crate::backend::{BackendError, ErrorKind};
 use crate::config::BackendKind;
 
 /// An open serial device.

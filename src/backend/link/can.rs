@@ -1,5 +1,5 @@
 //! The CANopen master shared by the `can` (SocketCAN) and `slcan` (serial-line adapter)
-//! backends: one I/O thread per backend, generic over a [`CanLink`] that moves frames.
+//! backends: one I/O thread per backend, generic over a [`CanLink`](crate::backend::transport::CanLink) that moves frames.
 //!
 //! Start-up, in the I/O thread (the constructor waits for the result): the link's own
 //! initialisation, one heartbeat, the [`startup_sdos`] (0x6444 error value = the 0 V code,
@@ -17,7 +17,8 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
-use super::{BackendError, ErrorKind};
+use crate::backend::transport::{CanLink, SocketCanLink};
+use crate::backend::{BackendError, ErrorKind};
 use crate::config::BackendKind;
 use crate::log::MeasuredSample;
 use crate::wire::calibration::{Calibration, Channel};
@@ -25,33 +26,6 @@ use crate::wire::canopen::{
     self, CanFrame, CanOpenMessage, NmtCommand, NmtState, NodeId, StartupConfig, encode_heartbeat,
     encode_nmt, encode_rpdo2, encode_sync, startup_sdos,
 };
-
-/// Moves CAN frames (SocketCAN socket, SLCAN adapter). Used only by the I/O thread.
-pub trait CanLink: Send + 'static {
-    /// Brings the link up (adapter: close, bitrate, open).
-    ///
-    /// # Errors
-    /// The link's error.
-    fn init(&mut self) -> Result<(), BackendError>;
-    /// Queues one frame for the bus.
-    ///
-    /// # Errors
-    /// The link's error.
-    fn send(&mut self, frame: &CanFrame) -> Result<(), BackendError>;
-    /// The next received frame within `timeout` (`None`: nothing arrived).
-    ///
-    /// # Errors
-    /// The link's error (e.g. `Protocol` for an adapter's BEL, `BusOff`).
-    fn recv(&mut self, timeout: Duration) -> Result<Option<CanFrame>, BackendError>;
-    /// Frames sent and not yet acknowledged by the adapter (0 for SocketCAN).
-    fn unacked(&self) -> usize {
-        0
-    }
-    /// How long the oldest unacknowledged frame has waited.
-    fn oldest_unacked(&self) -> Option<Duration> {
-        None
-    }
-}
 
 /// The node id the controller uses for its own heartbeat: 127, or 126 if the module is 127.
 pub fn controller_node(module: NodeId) -> NodeId {
@@ -89,7 +63,7 @@ pub struct CanSettings {
 /// `Disconnected` if the interface cannot be opened (no kernel CAN: errno 97), `Timeout` if
 /// an SDO is not answered, `Protocol` if one is aborted.
 pub fn open(s: &CanSettings) -> Result<HwBackend, BackendError> {
-    let link = super::transport_socketcan::SocketCanLink::open(&s.interface)?;
+    let link = SocketCanLink::open(&s.interface)?;
     start(BackendKind::Can, link, &s.params, &s.interface)
 }
 

@@ -1,4 +1,4 @@
-//! The `slcan` backend: the CANopen master of [`super::can_backend`] through a serial-line
+//! The `slcan` backend: the CANopen master of [`super::can`] through a serial-line
 //! CAN adapter speaking the Lawicel ASCII protocol ([`crate::wire::slcan`]), so a USB–CAN adapter
 //! (or `hil-sim --protocol slcan`) works without kernel CAN support.
 //!
@@ -11,10 +11,10 @@
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-use super::can_backend::{CanLink, CanOpenParams, start};
+use super::can::{CanOpenParams, start};
 use super::io_thread::{HwBackend, ack_timeout};
-use super::transport_serial::{SerialIo, io_kind};
-use super::{BackendError, ErrorKind};
+use crate::backend::transport::{CanLink, SerialIo, io_kind};
+use crate::backend::{BackendError, ErrorKind};
 use crate::config::BackendKind;
 use crate::wire::canopen::CanFrame;
 use crate::wire::slcan::{SlcanBitrate, SlcanCommand, SlcanEvent, SlcanParser, SlcanReply};
@@ -38,7 +38,7 @@ pub struct SlcanSettings {
 ///
 /// # Errors
 /// `Disconnected` if the port cannot be opened, `Other` for an unsupported bitrate, else the
-/// start-up's error (see [`super::can_backend`]).
+/// start-up's error (see [`super::can`]).
 pub fn open(s: &SlcanSettings) -> Result<HwBackend, BackendError> {
     let bitrate = SlcanBitrate::from_bps(s.bitrate)
         .map_err(|e| BackendError::new(ErrorKind::Other, KIND, e))?;

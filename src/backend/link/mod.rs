@@ -1,0 +1,10 @@
+//! The hardware link drivers: the tick side every hardware backend shares ([`HwBackend`],
+//! in [`io_thread`]) and one I/O thread per protocol: the serial bridge ([`serial`]), the
+//! CANopen master over SocketCAN ([`can`]) and through an SLCAN adapter ([`slcan`]).
+
+pub mod can;
+pub mod io_thread;
+pub mod serial;
+pub mod slcan;
+
+pub use io_thread::HwBackend;
