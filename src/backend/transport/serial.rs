@@ -1,10 +1,11 @@
-//! A serial port for the I/O threads (`serial` and `slcan` backends): opened and configured
-//! with `serialport` (raw 8N1, no flow control, exclusive), read with `poll(2)` and a short
-//! timeout so that a vanished device (USB unplugged, pseudo-terminal master closed) is seen
-//! as `POLLHUP`/`EIO` and reported as [`ErrorKind::Disconnected`].
+//! A serial port for the I/O threads (`serial` and `slcan` backends) and for `hil-sim`:
+//! opened and configured with `serialport` (raw 8N1, no flow control, exclusive), read with
+//! `poll(2)` and a short timeout so that a vanished device (USB unplugged, pseudo-terminal
+//! master closed) is seen as `POLLHUP`/`EIO` and reported as [`ErrorKind::Disconnected`].
+//! [`SerialIo::open_pty`] serves the master side of a new pseudo-terminal the same way.
 
 use std::io::{self, Write};
-use std::os::fd::AsRawFd;
+use std::os::fd::{AsRawFd, FromRawFd, IntoRawFd};
 use std::time::Duration;
 
 use crate::backend::{BackendError, ErrorKind};
@@ -64,6 +65,34 @@ impl SerialIo {
         // Best effort: a pseudo-terminal may not support every flush.
         let _ = serialport::SerialPort::clear(&io.port, serialport::ClearBuffer::All);
         Ok(io)
+    }
+
+    /// Creates a pseudo-terminal in raw mode and returns its master side as a port, with the
+    /// path of the slave (the device a controller opens, exclusively). The slave is closed
+    /// here, so that a controller's hang-up is seen (reads report it until one opens it).
+    ///
+    /// # Errors
+    /// `Other` if the pseudo-terminal cannot be created or configured.
+    pub fn open_pty(backend: BackendKind) -> Result<Self, BackendError> {
+        use nix::sys::termios::{SetArg, cfmakeraw, tcgetattr, tcsetattr};
+        let fail = |what: &str, e: nix::Error| {
+            BackendError::new(ErrorKind::Other, backend, format!("{what}: {e}"))
+        };
+        let r = nix::pty::openpty(None, None).map_err(|e| fail("openpty", e))?;
+        let mut t = tcgetattr(&r.slave).map_err(|e| fail("tcgetattr", e))?;
+        cfmakeraw(&mut t);
+        tcsetattr(&r.slave, SetArg::TCSANOW, &t).map_err(|e| fail("tcsetattr", e))?;
+        let path = nix::unistd::ttyname(&r.slave).map_err(|e| fail("ttyname", e))?;
+        drop(r.slave);
+        // SAFETY: the descriptor is open and owned by nothing else once taken from `r.master`.
+        let mut port = unsafe { serialport::TTYPort::from_raw_fd(r.master.into_raw_fd()) };
+        // `from_raw_fd` locks the master exclusively; nothing else opens it, and the lock
+        // must not stand in the way of the slave's own exclusive open (best effort).
+        let _ = port.set_exclusive(false);
+        Ok(Self {
+            port,
+            path: path.display().to_string(),
+        })
     }
 
     /// The device path.
