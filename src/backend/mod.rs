@@ -213,24 +213,16 @@ impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::wire::canopen::{NodeId, SdoData, SdoDownload, SdoResponse};
+    use crate::wire::canopen::CanOpenError;
 
     #[test]
     fn canopen_sdo_abort_is_a_protocol_error() {
-        let n = NodeId::new(4).unwrap();
-        let req = SdoDownload {
-            node: n,
-            index: 0x6444,
-            subindex: 2,
-            data: SdoData::i32(-5),
-        };
-        let abort = SdoResponse::Abort {
+        // What `SdoDownload::check_response` returns for an abort (see `wire::canopen::sdo`).
+        let err = CanOpenError::SdoAbort {
             index: 0x6444,
             subindex: 2,
             code: 0x0609_0030,
-        }
-        .encode(n);
-        let err = req.check_response(&abort).unwrap_err();
+        };
         assert_eq!(err.kind(), ErrorKind::Protocol);
     }
 }

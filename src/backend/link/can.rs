@@ -13,18 +13,17 @@
 
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
+use super::io_thread::{Every, HwBackend, IoLoop, Shared, TxCodes, WINDOW, ack_timeout, start_io};
 use crate::backend::transport::{CanLink, SocketCanLink};
 use crate::backend::{BackendError, ErrorKind};
 use crate::config::BackendKind;
 use crate::log::MeasuredSample;
 use crate::wire::calibration::{Calibration, Channel};
 use crate::wire::canopen::{
-    self, CanFrame, CanOpenMessage, NmtCommand, NmtState, NodeId, StartupConfig, encode_heartbeat,
-    encode_nmt, encode_rpdo2, encode_sync, startup_sdos,
+    self, CanFrame, CanOpenMessage, NmtCommand, NmtState, NodeId, STARTUP_SDO_COUNT, SdoDownload,
+    StartupConfig, encode_heartbeat, encode_nmt, encode_rpdo2, encode_sync, startup_sdos,
 };
 
 /// The node id the controller uses for its own heartbeat: 127, or 126 if the module is 127.
@@ -87,34 +86,27 @@ pub fn start<L: CanLink>(
     };
     let sdos = startup_sdos(&startup).map_err(|e| BackendError::new(ErrorKind::Other, kind, e))?;
     let shared = Shared::new();
-    let (tx, rx) = mpsc::channel();
     let sh = Arc::clone(&shared);
     let params = *p;
-    let thread = std::thread::Builder::new()
-        .name(format!("{kind}-io"))
-        .spawn(move || {
-            let mut m = Master {
-                kind,
-                link,
-                shared: sh,
-                p: params,
-                controller: startup.controller,
-                zero_codes,
-                hb: Every::new(Duration::from_millis(u64::from(params.heartbeat_ms))),
-                hb_period: Duration::from_millis(u64::from(params.heartbeat_ms)),
-                ack_timeout: ack_timeout(u32::from(params.heartbeat_ms)),
-                safe_handled: 0,
-            };
-            let r = m.startup(&sdos);
-            let ok = r.is_ok();
-            let _ = tx.send(r);
-            if ok {
-                m.run();
-            }
-            m.shared.exited.store(true, Ordering::SeqCst);
-        })
-        .map_err(|e| BackendError::new(ErrorKind::Other, kind, e))?;
-    let thread = await_startup(kind, &rx, Duration::from_secs(10), &shared, thread)?;
+    let thread = start_io(
+        kind,
+        format!("{kind}-io"),
+        &shared,
+        Duration::from_secs(10),
+        move || Master {
+            kind,
+            link,
+            shared: sh,
+            p: params,
+            controller: startup.controller,
+            zero_codes,
+            sdos,
+            hb: Every::new(Duration::from_millis(u64::from(params.heartbeat_ms))),
+            hb_period: Duration::from_millis(u64::from(params.heartbeat_ms)),
+            ack_timeout: ack_timeout(u32::from(params.heartbeat_ms)),
+            safe_handled: 0,
+        },
+    )?;
     let summary = format!(
         "CANopen module {} on {device}: start-up SDOs acknowledged (error value = 0 V codes \
          {zero_codes:?}, error mode 1, consumer heartbeat {} ms of node {}), NMT start sent",
@@ -134,6 +126,7 @@ struct Master<L: CanLink> {
     p: CanOpenParams,
     controller: NodeId,
     zero_codes: [i32; 3],
+    sdos: [SdoDownload; STARTUP_SDO_COUNT],
     hb: Every,
     hb_period: Duration,
     ack_timeout: Duration,
@@ -197,11 +190,13 @@ impl<L: CanLink> Master<L> {
         }
         Ok(())
     }
+}
 
-    fn startup(&mut self, sdos: &[canopen::SdoDownload]) -> Result<(), BackendError> {
+impl<L: CanLink> IoLoop for Master<L> {
+    fn startup(&mut self) -> Result<(), BackendError> {
         self.link.init()?;
         self.heartbeat_if_due(true)?;
-        for sdo in sdos {
+        for sdo in self.sdos {
             self.send(&sdo.encode())?;
             let t0 = Instant::now();
             loop {
@@ -234,55 +229,7 @@ impl<L: CanLink> Master<L> {
         Ok(())
     }
 
-    fn run(&mut self) {
-        if let Err(e) = self.run_inner() {
-            let gone = e.kind == ErrorKind::Disconnected;
-            self.shared.fail(e.kind, e.source.to_string());
-            if !gone {
-                self.degraded();
-            }
-        }
-    }
-
-    fn put_zero(&mut self) -> Result<(), BackendError> {
-        self.send(&encode_rpdo2(self.p.node, to_i16(self.zero_codes)))?;
-        if self.p.sync {
-            self.send(&encode_sync())?;
-        }
-        let t0 = Instant::now();
-        while self.link.unacked() > 0 {
-            if t0.elapsed() > self.ack_timeout {
-                return Err(self.err(
-                    ErrorKind::Timeout,
-                    "the adapter did not acknowledge the 0 V codes".into(),
-                ));
-            }
-            if let Some(f) = self.link.recv(Duration::from_millis(1))? {
-                self.handle(&f);
-            }
-        }
-        Ok(())
-    }
-
-    fn degraded(&mut self) {
-        while !self.shared.stop.load(Ordering::SeqCst) {
-            let req = self.shared.safe_req.load(Ordering::SeqCst);
-            if req > self.safe_handled {
-                self.safe_handled = req;
-                match self.put_zero() {
-                    Ok(()) => self.shared.safe_done.store(req, Ordering::SeqCst),
-                    Err(e) if e.kind == ErrorKind::Disconnected => return,
-                    Err(_) => {}
-                }
-            }
-            match self.link.recv(Duration::from_millis(1)) {
-                Err(e) if e.kind == ErrorKind::Disconnected => return,
-                _ => {}
-            }
-        }
-    }
-
-    fn run_inner(&mut self) -> Result<(), BackendError> {
+    fn run(&mut self) -> Result<(), BackendError> {
         while !self.shared.stop.load(Ordering::SeqCst) {
             let req = self.shared.safe_req.load(Ordering::SeqCst);
             if req > self.safe_handled {
@@ -312,5 +259,37 @@ impl<L: CanLink> Master<L> {
             self.check_unacked()?;
         }
         Ok(())
+    }
+
+    fn put_zero(&mut self) -> Result<(), BackendError> {
+        self.send(&encode_rpdo2(self.p.node, to_i16(self.zero_codes)))?;
+        if self.p.sync {
+            self.send(&encode_sync())?;
+        }
+        let t0 = Instant::now();
+        while self.link.unacked() > 0 {
+            if t0.elapsed() > self.ack_timeout {
+                return Err(self.err(
+                    ErrorKind::Timeout,
+                    "the adapter did not acknowledge the 0 V codes".into(),
+                ));
+            }
+            if let Some(f) = self.link.recv(Duration::from_millis(1))? {
+                self.handle(&f);
+            }
+        }
+        Ok(())
+    }
+
+    fn listen(&mut self, timeout: Duration) -> Result<(), BackendError> {
+        self.link.recv(timeout).map(drop)
+    }
+
+    fn shared(&self) -> &Shared {
+        &self.shared
+    }
+
+    fn safe_handled(&mut self) -> &mut u64 {
+        &mut self.safe_handled
     }
 }

@@ -413,16 +413,75 @@ impl Every {
     }
 }
 
-/// Waits up to `timeout` for the I/O thread's start-up result; on failure or time-out the
-/// thread is told to stop and is joined, and the error returned.
-pub(crate) fn await_startup(
+/// What a backend's I/O thread runs: the start-up (the constructor waits for its result),
+/// then the running loop; after a latched error the degraded loop, which sends nothing but
+/// still tries the safe state (not when the link is gone).
+pub(crate) trait IoLoop {
+    /// Brings the device up (handshake, start-up SDOs).
+    fn startup(&mut self) -> Result<(), BackendError>;
+    /// Runs until [`Shared::stop`]; an error ends it.
+    fn run(&mut self) -> Result<(), BackendError>;
+    /// Puts the 0 V codes on the wire, acknowledged where the protocol acknowledges.
+    fn put_zero(&mut self) -> Result<(), BackendError>;
+    /// Reads input for up to `timeout` (in the degraded loop).
+    fn listen(&mut self, timeout: Duration) -> Result<(), BackendError>;
+    /// The state shared with the tick side.
+    fn shared(&self) -> &Shared;
+    /// The safe-state requests handled so far (compared with [`Shared::safe_req`]).
+    fn safe_handled(&mut self) -> &mut u64;
+
+    /// After a latched error: no more codes or heartbeats, but every safe-state request is
+    /// still tried, until [`Shared::stop`] or the link is gone.
+    fn degraded(&mut self) {
+        while !self.shared().stop.load(Ordering::SeqCst) {
+            let req = self.shared().safe_req.load(Ordering::SeqCst);
+            if req > *self.safe_handled() {
+                *self.safe_handled() = req;
+                match self.put_zero() {
+                    Ok(()) => self.shared().safe_done.store(req, Ordering::SeqCst),
+                    Err(e) if e.kind == ErrorKind::Disconnected => return,
+                    Err(_) => {}
+                }
+            }
+            if let Err(e) = self.listen(Duration::from_millis(1))
+                && e.kind == ErrorKind::Disconnected
+            {
+                return;
+            }
+        }
+    }
+}
+
+/// Starts the I/O thread `name` on what `make` builds there and waits up to `timeout` for
+/// its start-up; on failure or time-out the thread is told to stop and is joined, and the
+/// error returned. When the loop ends the thread sets [`Shared::exited`].
+pub(crate) fn start_io<T: IoLoop>(
     kind: BackendKind,
-    startup: &std::sync::mpsc::Receiver<Result<(), BackendError>>,
+    name: String,
+    shared: &Arc<Shared>,
     timeout: Duration,
-    shared: &Shared,
-    thread: JoinHandle<()>,
+    make: impl FnOnce() -> T + Send + 'static,
 ) -> Result<JoinHandle<()>, BackendError> {
-    let started = startup.recv_timeout(timeout).unwrap_or_else(|_| {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let sh = Arc::clone(shared);
+    let thread = std::thread::Builder::new()
+        .name(name)
+        .spawn(move || {
+            let mut io = make();
+            let r = io.startup();
+            let ok = r.is_ok();
+            let _ = tx.send(r);
+            if ok && let Err(e) = io.run() {
+                let gone = e.kind == ErrorKind::Disconnected;
+                sh.fail(e.kind, e.source.to_string());
+                if !gone {
+                    io.degraded();
+                }
+            }
+            sh.exited.store(true, Ordering::SeqCst);
+        })
+        .map_err(|e| BackendError::new(ErrorKind::Other, kind, e))?;
+    let started = rx.recv_timeout(timeout).unwrap_or_else(|_| {
         Err(BackendError::new(
             ErrorKind::Timeout,
             kind,

@@ -12,11 +12,10 @@
 
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
-use crate::backend::transport::{SerialIo, io_kind};
+use super::io_thread::{Every, HwBackend, IoLoop, Shared, TxCodes, WINDOW, ack_timeout, start_io};
+use crate::backend::transport::SerialIo;
 use crate::backend::{BackendError, ErrorKind};
 use crate::config::BackendKind;
 use crate::log::MeasuredSample;
@@ -54,24 +53,16 @@ pub struct SerialSettings {
 pub fn open(s: &SerialSettings) -> Result<HwBackend, BackendError> {
     let io = SerialIo::open(KIND, &s.port, s.baud)?;
     let shared = Shared::new();
-    let (tx, rx) = mpsc::channel();
     let sh = Arc::clone(&shared);
     let cal = s.calibration;
     let hb = Duration::from_millis(u64::from(s.heartbeat_ms));
-    let thread = std::thread::Builder::new()
-        .name("serial-io".into())
-        .spawn(move || {
-            let mut link = Link::new(io, sh, cal, hb);
-            let r = link.handshake();
-            let ok = r.is_ok();
-            let _ = tx.send(r);
-            if ok {
-                link.run();
-            }
-            link.shared.exited.store(true, Ordering::SeqCst);
-        })
-        .map_err(|e| BackendError::new(ErrorKind::Other, KIND, e))?;
-    let thread = await_startup(KIND, &rx, Duration::from_secs(5), &shared, thread)?;
+    let thread = start_io(
+        KIND,
+        format!("{KIND}-io"),
+        &shared,
+        Duration::from_secs(5),
+        move || Link::new(io, sh, cal, hb),
+    )?;
     let summary = format!(
         "serial bridge on {} answered the start-up handshake",
         s.port
@@ -113,27 +104,26 @@ impl Link {
 
     fn send(&mut self, message: SerialMessage, seq: u16) -> Result<(), BackendError> {
         let f = SerialFrame { seq, message }.encode();
-        self.io.write_all(f.as_bytes()).map_err(|e| {
-            BackendError::new(
-                io_kind(&e),
-                KIND,
-                format!("write to {}: {e}", self.io.path()),
-            )
-        })?;
+        self.io.send(f.as_bytes())?;
         self.shared.frames_sent.fetch_add(1, Ordering::Relaxed);
         Ok(())
+    }
+
+    /// A HEARTBEAT (active) with the next wire sequence number.
+    fn heartbeat(&mut self) -> Result<(), BackendError> {
+        let seq = self.shared.next_seq();
+        self.send(
+            SerialMessage::Heartbeat {
+                state: LinkState::Active,
+            },
+            seq,
+        )
     }
 
     /// Reads and handles input for up to `timeout`; returns acknowledgements seen.
     fn pump(&mut self, timeout: Duration) -> Result<Vec<Answer>, BackendError> {
         let mut buf = [0u8; 256];
-        let n = self.io.read_timeout(&mut buf, timeout).map_err(|e| {
-            let kind = match io_kind(&e) {
-                ErrorKind::Timeout => ErrorKind::Other,
-                k => k,
-            };
-            BackendError::new(kind, KIND, format!("read from {}: {e}", self.io.path()))
-        })?;
+        let n = self.io.recv(&mut buf, timeout)?;
         let mut acks = Vec::new();
         if n == 0 {
             if self.last_rx.elapsed() > Duration::from_millis(20) {
@@ -203,51 +193,17 @@ impl Link {
             ),
         ))
     }
+}
 
-    fn handshake(&mut self) -> Result<(), BackendError> {
+impl IoLoop for Link {
+    fn startup(&mut self) -> Result<(), BackendError> {
         self.zero_and_wait()?;
-        let seq = self.shared.next_seq();
-        self.send(
-            SerialMessage::Heartbeat {
-                state: LinkState::Active,
-            },
-            seq,
-        )?;
+        self.heartbeat()?;
         let _ = self.cal;
         Ok(())
     }
 
-    fn run(&mut self) {
-        if let Err(e) = self.run_inner() {
-            let gone = e.kind == ErrorKind::Disconnected;
-            self.shared.fail(e.kind, e.source.to_string());
-            if !gone {
-                self.degraded();
-            }
-        }
-    }
-
-    /// After a latched error: no more SETs or heartbeats, but the safe state is still tried.
-    fn degraded(&mut self) {
-        while !self.shared.stop.load(Ordering::SeqCst) {
-            let req = self.shared.safe_req.load(Ordering::SeqCst);
-            if req > self.safe_handled {
-                self.safe_handled = req;
-                match self.zero_and_wait() {
-                    Ok(()) => self.shared.safe_done.store(req, Ordering::SeqCst),
-                    Err(e) if e.kind == ErrorKind::Disconnected => return,
-                    Err(_) => {}
-                }
-            }
-            if let Err(e) = self.pump(Duration::from_millis(1))
-                && e.kind == ErrorKind::Disconnected
-            {
-                return;
-            }
-        }
-    }
-
-    fn run_inner(&mut self) -> Result<(), BackendError> {
+    fn run(&mut self) -> Result<(), BackendError> {
         let words = |cal: &Calibration, codes: [i32; 3]| {
             Channel::ALL.map(|ch| cal.channel(ch).code_to_word(codes[ch.index()]))
         };
@@ -274,13 +230,7 @@ impl Link {
                 self.in_flight.push((seq, Instant::now()));
             }
             if self.hb.due(now) && self.shared.tick_alive(2 * self.hb_period) {
-                let seq = self.shared.next_seq();
-                self.send(
-                    SerialMessage::Heartbeat {
-                        state: LinkState::Active,
-                    },
-                    seq,
-                )?;
+                self.heartbeat()?;
             }
             let wait = if self.shared.queue.is_empty() || self.in_flight.len() >= WINDOW {
                 Duration::from_millis(1)
@@ -310,5 +260,21 @@ impl Link {
             }
         }
         Ok(())
+    }
+
+    fn put_zero(&mut self) -> Result<(), BackendError> {
+        self.zero_and_wait()
+    }
+
+    fn listen(&mut self, timeout: Duration) -> Result<(), BackendError> {
+        self.pump(timeout).map(drop)
+    }
+
+    fn shared(&self) -> &Shared {
+        &self.shared
+    }
+
+    fn safe_handled(&mut self) -> &mut u64 {
+        &mut self.safe_handled
     }
 }

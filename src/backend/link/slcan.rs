@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use super::can::{CanOpenParams, start};
 use super::io_thread::{HwBackend, ack_timeout};
-use crate::backend::transport::{CanLink, SerialIo, io_kind};
+use crate::backend::transport::{CanLink, SerialIo};
 use crate::backend::{BackendError, ErrorKind};
 use crate::config::BackendKind;
 use crate::wire::canopen::CanFrame;
@@ -66,13 +66,7 @@ pub struct SlcanLink {
 impl SlcanLink {
     fn write_cmd(&mut self, cmd: &SlcanCommand) -> Result<(), BackendError> {
         let line = cmd.encode();
-        self.io.write_all(line.as_bytes()).map_err(|e| {
-            BackendError::new(
-                io_kind(&e),
-                KIND,
-                format!("write to {}: {e}", self.io.path()),
-            )
-        })?;
+        self.io.send(line.as_bytes())?;
         self.pending.push_back(Instant::now());
         Ok(())
     }
@@ -101,13 +95,7 @@ impl SlcanLink {
 
     fn fill(&mut self, timeout: Duration) -> Result<(), BackendError> {
         let mut buf = [0u8; 256];
-        let n = self.io.read_timeout(&mut buf, timeout).map_err(|e| {
-            let kind = match io_kind(&e) {
-                ErrorKind::Timeout => ErrorKind::Other,
-                k => k,
-            };
-            BackendError::new(kind, KIND, format!("read from {}: {e}", self.io.path()))
-        })?;
+        let n = self.io.recv(&mut buf, timeout)?;
         self.parser.push(&buf[..n]);
         Ok(())
     }

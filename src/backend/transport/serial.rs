@@ -15,6 +15,7 @@ use crate::config::BackendKind;
 pub struct SerialIo {
     port: serialport::TTYPort,
     path: String,
+    backend: BackendKind,
 }
 
 impl std::fmt::Debug for SerialIo {
@@ -61,6 +62,7 @@ impl SerialIo {
         let io = Self {
             port,
             path: path.to_owned(),
+            backend,
         };
         // Best effort: a pseudo-terminal may not support every flush.
         let _ = serialport::SerialPort::clear(&io.port, serialport::ClearBuffer::All);
@@ -92,6 +94,7 @@ impl SerialIo {
         Ok(Self {
             port,
             path: path.display().to_string(),
+            backend,
         })
     }
 
@@ -114,6 +117,37 @@ impl SerialIo {
     /// `UnexpectedEof` when the other end hung up, else the I/O error.
     pub fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
         poll_read(self.port.as_raw_fd(), buf, timeout)
+    }
+
+    /// [`write_all`](Self::write_all) for a link driver: the failure as its backend's error
+    /// (`write to PATH: ...`, kind from [`io_kind`]).
+    ///
+    /// # Errors
+    /// The write's failure.
+    pub fn send(&mut self, bytes: &[u8]) -> Result<(), BackendError> {
+        self.write_all(bytes).map_err(|e| {
+            BackendError::new(
+                io_kind(&e),
+                self.backend,
+                format!("write to {}: {e}", self.path),
+            )
+        })
+    }
+
+    /// [`read_timeout`](Self::read_timeout) for a link driver: the failure as its backend's
+    /// error (`read from PATH: ...`, kind from [`io_kind`]; a timed-out read is `Other`, not
+    /// a device `Timeout`: only a missing answer is).
+    ///
+    /// # Errors
+    /// The read's failure (a hang-up is `Disconnected`).
+    pub fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, BackendError> {
+        self.read_timeout(buf, timeout).map_err(|e| {
+            let kind = match io_kind(&e) {
+                ErrorKind::Timeout => ErrorKind::Other,
+                k => k,
+            };
+            BackendError::new(kind, self.backend, format!("read from {}: {e}", self.path))
+        })
     }
 }
 

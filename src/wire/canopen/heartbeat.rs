@@ -15,10 +15,7 @@ pub fn encode_heartbeat(node: NodeId, state: NmtState) -> CanFrame {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn n(id: u8) -> NodeId {
-        NodeId::new(id).unwrap()
-    }
+    use crate::wire::canopen::test_node as n;
 
     #[test]
     fn heartbeat_bytes() {

@@ -62,3 +62,9 @@ pub use startup::{
     OBJ_ANALOG_OUTPUT_ERROR_MODE, OBJ_ANALOG_OUTPUT_ERROR_VALUE, OBJ_CONSUMER_HEARTBEAT_TIME,
     STARTUP_SDO_COUNT, StartupConfig, startup_sdos,
 };
+
+/// Node `id` (tests: a valid id).
+#[cfg(test)]
+fn test_node(id: u8) -> NodeId {
+    NodeId::new(id).unwrap()
+}

@@ -94,10 +94,7 @@ pub fn encode_nmt(command: NmtCommand, target: Option<NodeId>) -> CanFrame {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn n(id: u8) -> NodeId {
-        NodeId::new(id).unwrap()
-    }
+    use crate::wire::canopen::test_node as n;
 
     #[test]
     fn nmt_bytes() {

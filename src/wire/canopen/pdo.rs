@@ -141,11 +141,8 @@ pub fn encode_tpdo1_feedback(node: NodeId, codes: FeedbackCodes) -> CanFrame {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::wire::canopen::test_node as n;
     use crate::wire::canopen::{CanOpenMessage, decode};
-
-    fn n(id: u8) -> NodeId {
-        NodeId::new(id).unwrap()
-    }
 
     #[test]
     fn sync_bytes() {

@@ -351,11 +351,8 @@ pub(super) fn decode_sdo_request(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::wire::canopen::test_node as n;
     use crate::wire::canopen::{CanOpenMessage, decode};
-
-    fn n(id: u8) -> NodeId {
-        NodeId::new(id).unwrap()
-    }
 
     #[test]
     fn sdo_download_commands() {

@@ -83,10 +83,7 @@ pub fn startup_sdos(cfg: &StartupConfig) -> Result<[SdoDownload; STARTUP_SDO_COU
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn n(id: u8) -> NodeId {
-        NodeId::new(id).unwrap()
-    }
+    use crate::wire::canopen::test_node as n;
 
     #[test]
     fn startup_list() {

@@ -104,15 +104,7 @@ impl Iterator for SerialFrameDecoder {
 mod tests {
     use super::*;
     use crate::wire::serial_frame::SerialMessage;
-
-    fn set(seq: u16) -> SerialFrame {
-        SerialFrame {
-            seq,
-            message: SerialMessage::Set {
-                words: [0x8000, 0x0001, 0xFFFF],
-            },
-        }
-    }
+    use crate::wire::serial_frame::test_set as set;
 
     #[test]
     fn stream_resyncs_after_garbage_and_corruption() {

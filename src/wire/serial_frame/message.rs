@@ -312,15 +312,7 @@ pub fn decode_frame(bytes: &[u8]) -> Result<(SerialFrame, usize), SerialFrameErr
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn set(seq: u16) -> SerialFrame {
-        SerialFrame {
-            seq,
-            message: SerialMessage::Set {
-                words: [0x8000, 0x0001, 0xFFFF],
-            },
-        }
-    }
+    use crate::wire::serial_frame::test_set as set;
 
     #[test]
     fn set_frame_bytes() {

@@ -148,6 +148,17 @@ pub enum SerialFrameError {
     },
 }
 
+/// A SET frame with sequence `seq` (tests).
+#[cfg(test)]
+fn test_set(seq: u16) -> SerialFrame {
+    SerialFrame {
+        seq,
+        message: SerialMessage::Set {
+            words: [0x8000, 0x0001, 0xFFFF],
+        },
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
