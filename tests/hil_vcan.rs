@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use precess::backend::link::can::{self as can_backend, CanOpenParams, CanSettings};
+use precess::backend::link::can::{self, CanOpenParams, CanSettings};
 use precess::backend::transport::CanLink;
 use precess::backend::transport::SocketCanLink;
 use precess::backend::{DacBackend, ErrorKind, Telemetry};
@@ -118,7 +118,7 @@ fn vcan_startup_pdos_feedback_and_heartbeat_loss() {
     let node = NodeId::new(5).unwrap();
     let module = Module::start(node);
     std::thread::sleep(Duration::from_millis(50));
-    let mut b = can_backend::open(&settings(node)).expect("start-up against the module");
+    let mut b = can::open(&settings(node)).expect("start-up against the module");
 
     // Start-up: 7 SDOs acknowledged, then NMT start.
     let ev = module.events();
@@ -206,7 +206,7 @@ fn vcan_no_module_is_a_timeout() {
     let _g = guard();
     let node = NodeId::new(9).unwrap();
     let t0 = Instant::now();
-    let e = can_backend::open(&settings(node))
+    let e = can::open(&settings(node))
         .err()
         .expect("nobody answers the SDOs");
     assert_eq!(e.kind, ErrorKind::Timeout, "{e}");

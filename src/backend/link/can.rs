@@ -1,5 +1,5 @@
 //! The CANopen master shared by the `can` (SocketCAN) and `slcan` (serial-line adapter)
-//! backends: one I/O thread per backend, generic over a [`CanLink`](crate::backend::transport::CanLink) that moves frames.
+//! backends: one I/O thread per backend, generic over a [`CanLink`] that moves frames.
 //!
 //! Start-up, in the I/O thread (the constructor waits for the result): the link's own
 //! initialisation, one heartbeat, the [`startup_sdos`] (0x6444 error value = the 0 V code,

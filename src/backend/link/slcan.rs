@@ -5,7 +5,7 @@
 //! Adapter initialisation: `C` (its answer is ignored: a closed channel answers BEL), `Sn`
 //! (bitrate), `O` (open), each answered by `\r` within the acknowledgement timeout. Every
 //! transmitted frame must be answered by `z\r` (or `\r`) in order; a BEL is a `Protocol`
-//! error, an answer missing for [`ack_timeout`](super::io_thread::ack_timeout) a `Timeout`,
+//! error, an answer missing for [`ack_timeout`] a `Timeout`,
 //! the port vanishing `Disconnected`.
 
 use std::collections::VecDeque;

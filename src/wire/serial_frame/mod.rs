@@ -18,7 +18,7 @@
 //! | 1    | SET       | 6 | three u16 raw DAC words, channel 1..3                      |
 //! | 2    | ACK       | 3 | acknowledged sequence u16, status u8 ([`AckStatus`])       |
 //! | 3    | HEARTBEAT | 1 | sender state u8 ([`LinkState`])                            |
-//! | 4    | FEEDBACK  | 6 | θ u16, φ i16, w_A i16 ([`FeedbackCodes`] scaling)          |
+//! | 4    | FEEDBACK  | 6 | θ u16, φ i16, w_A i16 ([`FeedbackCodes`](crate::wire::canopen::FeedbackCodes) scaling) |
 //! | 5    | NACK      | 3 | refused sequence u16, reason u8 ([`NackReason`])           |
 //! | 6    | ZERO      | 0 | go to the safe state (0 V on every channel) now            |
 //!
