@@ -9,7 +9,7 @@
 //! - [`canopen`]: the CiA 301 / CiA 401 subset, one file per service;
 //! - [`peer`]: the far end's state machines (CANopen module, SLCAN adapter, serial bridge);
 //! - [`serial_frame`]: the binary protocol of the serial D/A bridge (`docs/serial-protocol.md`);
-//! - [`slcan`]: the Lawicel ASCII protocol of serial-line CAN adapters, both directions;
+//! - [`slcan`]: the Lawicel ASCII protocol of serial-line CAN adapters, both directions.
 
 pub mod calibration;
 pub mod canopen;
