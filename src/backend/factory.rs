@@ -1,13 +1,12 @@
 //! Builds a hardware backend from a validated configuration (the trait only does I/O).
 
 use super::BackendError;
-use super::calibration::{Calibration, CalibrationError, ChannelCalibration, DacEncoding};
-use super::can_backend::{self, CanOpenParams, CanSettings};
-use super::canopen::NodeId;
-use super::io_thread::HwBackend;
-use super::serial_backend::{self, SerialSettings};
-use super::slcan_backend::{self, SlcanSettings};
-use crate::config::{BackendKind, CalibrationConfig, Config};
+use super::link::can::{self, CanOpenParams, CanSettings};
+use super::link::io_thread::HwBackend;
+use super::link::serial::{self, SerialSettings};
+use super::link::slcan::{self, SlcanSettings};
+use crate::config::{BackendKind, Config, calibration_from};
+use crate::wire::canopen::NodeId;
 
 /// Command-line overrides for a hardware backend.
 #[derive(Debug, Clone, Default)]
@@ -27,24 +26,6 @@ pub enum FactoryError {
     /// The device could not be opened or did not start (exit code 1).
     #[error(transparent)]
     Open(#[from] BackendError),
-}
-
-/// The calibration of `[backend.calibration]`: the same DAC for the three channels, two's
-/// complement codes (CANopen 0x6411 is INTEGER16; the serial bridge gets them
-/// sign-extended).
-///
-/// # Errors
-/// The first channel whose parameters the calibration refuses (e.g. more than 16 bits).
-pub fn calibration_from(c: &CalibrationConfig) -> Result<Calibration, CalibrationError> {
-    let ch = |i: usize| ChannelCalibration {
-        amp_gain_v_per_v: c.gain_v_per_v[i],
-        amp_offset_v: c.offset_v[i],
-        dac_min_v: c.dac_min_v,
-        dac_max_v: c.dac_max_v,
-        dac_bits: c.dac_bits,
-        encoding: DacEncoding::TwosComplement,
-    };
-    Calibration::new([ch(0), ch(1), ch(2)])
 }
 
 fn bad(msg: String) -> FactoryError {
@@ -81,7 +62,7 @@ pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, 
             let port = opts.port.clone().or(s.port).ok_or_else(|| {
                 bad("backend.serial.port is not set: give it in the config or with --port".into())
             })?;
-            serial_backend::open(&SerialSettings {
+            serial::open(&SerialSettings {
                 port,
                 baud: s.baud,
                 heartbeat_ms: s.heartbeat_ms,
@@ -94,7 +75,7 @@ pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, 
             let port = opts.port.clone().or(s.port.clone()).ok_or_else(|| {
                 bad("backend.slcan.port is not set: give it in the config or with --port".into())
             })?;
-            slcan_backend::open(&SlcanSettings {
+            slcan::open(&SlcanSettings {
                 port,
                 baud: s.baud,
                 bitrate: s.bitrate,
@@ -109,7 +90,7 @@ pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, 
         }
         BackendKind::Can => {
             let s = b.can.clone().unwrap_or_default();
-            can_backend::open(&CanSettings {
+            can::open(&CanSettings {
                 interface: opts.port.clone().unwrap_or(s.interface),
                 params: CanOpenParams {
                     node: node("backend.can.node_id", s.node_id)?,
@@ -142,22 +123,15 @@ pub fn open_backend(
     cfg: &Config,
     opts: &HardwareOptions,
 ) -> Result<Box<dyn super::DacBackend + Send>, FactoryError> {
-    use super::sim::{SimBackend, SimFidelity};
-    use crate::config::Fidelity;
+    use super::sim::SimBackend;
     match cfg.backend.kind {
         BackendKind::Sim => {
             let shell = cfg.shell_params().map_err(|e| bad(e.to_string()))?;
             let act = cfg.actuator_params().map_err(|e| bad(e.to_string()))?;
-            let fidelity = match cfg.model.fidelity {
-                Fidelity::Dynamic => SimFidelity::Dynamic {
-                    damping_ratio: cfg.model.damping_ratio,
-                },
-                Fidelity::QuasiStatic | Fidelity::Analysis => SimFidelity::QuasiStatic,
-            };
             Ok(Box::new(SimBackend::new(
                 shell,
                 &act,
-                fidelity,
+                cfg.sim_fidelity(),
                 cfg.tick_rate_hz(),
                 0.0,
             )))

@@ -1,23 +1,30 @@
-//! D/A backends (SPEC §6): one small trait for the role "write three voltages; go to the safe
-//! state", with an error whose [`ErrorKind`] drives the control loop's reaction.
+//! D/A backends (SPEC §6), the I/O side: one small trait for the role "write three voltages;
+//! go to the safe state", with an error whose [`ErrorKind`] drives the control loop's
+//! reaction.
 //!
 //! Configuration is out of the trait's scope: a factory builds a backend from a validated
-//! config; the trait only does I/O.
+//! config; the trait only does I/O. The protocols themselves are pure state machines in
+//! [`crate::wire`]; this module owns the threads, ports and sockets.
+//!
+//! - [`sim`]: the UC model in-process (the embedded default);
+//! - [`factory`]: a backend from a validated config;
+//! - [`link`]: the hardware link drivers (`serial`, `slcan`, `can`) and their I/O thread;
+//! - [`transport`]: the serial port and the SocketCAN socket under them.
 
-pub mod calibration;
-pub mod can_backend;
-pub mod canopen;
 pub mod factory;
-pub mod io_thread;
-pub mod peer;
-pub mod serial_backend;
-pub mod serial_frame;
-pub mod slcan;
-pub mod slcan_backend;
-pub mod transport_serial;
-pub mod transport_socketcan;
+pub mod link;
+pub mod sim;
+pub mod transport;
+
+pub use factory::{FactoryError, HardwareOptions, open_backend, open_hardware};
+pub use link::HwBackend;
+pub use sim::SimBackend;
 
 use std::fmt;
+
+use crate::config::BackendKind;
+use crate::log::MeasuredSample;
+use crate::model::ShellSample;
 
 /// What kind of failure a backend reports; the loop decides between retry and safe state on
 /// this alone.
@@ -55,14 +62,30 @@ impl fmt::Display for ErrorKind {
     }
 }
 
+impl crate::wire::canopen::CanOpenError {
+    /// The backend error kind this codec failure maps to (here, not in [`crate::wire`], so
+    /// that the codecs know nothing of the backends).
+    pub fn kind(&self) -> ErrorKind {
+        use crate::wire::canopen::CanOpenError;
+        match self {
+            CanOpenError::SdoAbort { .. }
+            | CanOpenError::Protocol(_)
+            | CanOpenError::WrongLength { .. }
+            | CanOpenError::UnknownNmtCommand(_)
+            | CanOpenError::UnknownNmtState(_) => ErrorKind::Protocol,
+            _ => ErrorKind::Other,
+        }
+    }
+}
+
 /// A backend failure: its kind plus the implementation's detailed cause.
 #[derive(Debug, thiserror::Error)]
 #[error("{kind} error in backend {backend}: {source}")]
 pub struct BackendError {
     /// What kind of failure this is.
     pub kind: ErrorKind,
-    /// Which backend reported it (`sim`, `can`, `slcan`, `serial`).
-    pub backend: &'static str,
+    /// Which backend reported it.
+    pub backend: BackendKind,
     /// The implementation's own error.
     #[source]
     pub source: Box<dyn std::error::Error + Send + Sync + 'static>,
@@ -72,7 +95,7 @@ impl BackendError {
     /// Wraps an implementation error with its kind.
     pub fn new(
         kind: ErrorKind,
-        backend: &'static str,
+        backend: BackendKind,
         source: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
     ) -> Self {
         Self {
@@ -81,40 +104,6 @@ impl BackendError {
             source: source.into(),
         }
     }
-}
-
-/// State of the simulated shell after a tick (plain data: no allocation).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ShellSample {
-    /// θ wrapped to [0, 2π), rad.
-    pub theta_rad: f64,
-    /// θ unwrapped, rad.
-    pub theta_unwrapped_rad: f64,
-    /// Axis of maximal curvature φ ∈ (−π/2, π/2], rad.
-    pub phi_rad: f64,
-    /// Curvature magnitude k, 1/m.
-    pub k_per_m: f64,
-    /// Axial cone coordinate κm.
-    pub kappa_m: f64,
-    /// Target curvature k̄ (Voigt), 1/m.
-    pub kbar_voigt: [f64; 3],
-    /// Energy U = ½‖κ − κ̄‖².
-    pub energy: f64,
-    /// Transverse displacement of point A, m.
-    pub w_a_m: f64,
-    /// A snap-through during this tick: (fraction of the tick at the fold, Δθ rad).
-    pub snap: Option<(f64, f64)>,
-}
-
-/// Feedback measured on the far side of a hardware link (`hil-sim`, a camera rig).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct MeasuredSample {
-    /// θ, rad.
-    pub theta_rad: f64,
-    /// φ, rad.
-    pub phi_rad: f64,
-    /// w at point A, m.
-    pub w_a_m: f64,
 }
 
 /// What a backend knows about the shell after a write.
@@ -153,16 +142,14 @@ pub enum BackendNotice {
     Info(String),
 }
 
-pub mod sim;
-
 /// The D/A role: every call is fallible, nothing panics.
 ///
 /// Contract: `write_volts` receives voltages that already passed the safety chain (finite,
 /// inside the hard window). `safe_state` drives every channel to 0 V; it is called on stop,
 /// on signals and after errors, and must be safe to call more than once.
 pub trait DacBackend {
-    /// Short stable name (`sim`, `can`, `slcan`, `serial`).
-    fn name(&self) -> &'static str;
+    /// Which backend this is (the `backend` of `/dac/write`).
+    fn kind(&self) -> BackendKind;
     /// Writes the three channel voltages (high-voltage side, volts) for tick `tick`.
     fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError>;
     /// Drives all channels to 0 V.
@@ -182,8 +169,8 @@ pub trait DacBackend {
 }
 
 impl<T: DacBackend + ?Sized> DacBackend for &mut T {
-    fn name(&self) -> &'static str {
-        (**self).name()
+    fn kind(&self) -> BackendKind {
+        (**self).kind()
     }
     fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
         (**self).write_volts(tick, volts)
@@ -203,8 +190,8 @@ impl<T: DacBackend + ?Sized> DacBackend for &mut T {
 }
 
 impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
-    fn name(&self) -> &'static str {
-        (**self).name()
+    fn kind(&self) -> BackendKind {
+        (**self).kind()
     }
     fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
         (**self).write_volts(tick, volts)
@@ -220,5 +207,22 @@ impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
     }
     fn take_notice(&mut self) -> Option<BackendNotice> {
         (**self).take_notice()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wire::canopen::CanOpenError;
+
+    #[test]
+    fn canopen_sdo_abort_is_a_protocol_error() {
+        // What `SdoDownload::check_response` returns for an abort (see `wire::canopen::sdo`).
+        let err = CanOpenError::SdoAbort {
+            index: 0x6444,
+            subindex: 2,
+            code: 0x0609_0030,
+        };
+        assert_eq!(err.kind(), ErrorKind::Protocol);
     }
 }

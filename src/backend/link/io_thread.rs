@@ -28,10 +28,10 @@ use std::time::{Duration, Instant};
 
 use crossbeam_queue::ArrayQueue;
 
-use super::calibration::{Calibration, Channel};
-use super::{
-    BackendError, BackendNotice, DacBackend, DacWriteInfo, ErrorKind, MeasuredSample, Telemetry,
-};
+use crate::backend::{BackendError, BackendNotice, DacBackend, DacWriteInfo, ErrorKind, Telemetry};
+use crate::config::BackendKind;
+use crate::log::MeasuredSample;
+use crate::wire::calibration::{Calibration, Channel};
 
 /// Codes waiting for the I/O thread (capacity of the tick → I/O queue).
 pub const QUEUE_CAPACITY: usize = 8;
@@ -150,7 +150,7 @@ impl Shared {
     }
 
     /// The latched error as a [`BackendError`] (allocates: error path only).
-    pub fn error(&self, backend: &'static str) -> Option<BackendError> {
+    pub fn error(&self, backend: BackendKind) -> Option<BackendError> {
         let kind = self.error_kind()?;
         let text = self
             .error_text
@@ -209,11 +209,10 @@ impl Shared {
 }
 
 /// A hardware backend as the loop sees it: calibration, arming, the queue to its I/O thread.
-/// Built by [`serial_backend::open`](super::serial_backend::open),
-/// [`slcan_backend::open`](super::slcan_backend::open) and
-/// [`can_backend::open`](super::can_backend::open).
+/// Built by [`serial::open`](super::serial::open), [`slcan::open`](super::slcan::open) and
+/// [`can::open`](super::can::open).
 pub struct HwBackend {
-    name: &'static str,
+    kind: BackendKind,
     shared: Arc<Shared>,
     thread: Option<JoinHandle<()>>,
     cal: Calibration,
@@ -229,7 +228,7 @@ pub struct HwBackend {
 impl HwBackend {
     /// Wraps a started I/O thread. `notices` are handed to the loop first (start-up report).
     pub(crate) fn new(
-        name: &'static str,
+        kind: BackendKind,
         shared: Arc<Shared>,
         thread: JoinHandle<()>,
         cal: Calibration,
@@ -242,7 +241,7 @@ impl HwBackend {
             notices.push_back(BackendNotice::Armed);
         }
         Self {
-            name,
+            kind,
             shared,
             thread: Some(thread),
             cal,
@@ -287,15 +286,15 @@ impl Drop for HwBackend {
             eprintln!(
                 "note: backend {}: {over} queued code sets were superseded before the link \
                  sent them (link slower than the tick)",
-                self.name
+                self.kind
             );
         }
     }
 }
 
 impl DacBackend for HwBackend {
-    fn name(&self) -> &'static str {
-        self.name
+    fn kind(&self) -> BackendKind {
+        self.kind
     }
 
     fn write_volts(&mut self, _tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
@@ -314,13 +313,13 @@ impl DacBackend for HwBackend {
             volts: qv,
             disarmed,
         });
-        if let Some(e) = self.shared.error(self.name) {
+        if let Some(e) = self.shared.error(self.kind) {
             return Err(e);
         }
         if self.shared.exited.load(Ordering::SeqCst) {
             return Err(BackendError::new(
                 ErrorKind::Disconnected,
-                self.name,
+                self.kind,
                 "the I/O thread has stopped",
             ));
         }
@@ -344,10 +343,10 @@ impl DacBackend for HwBackend {
                 return Ok(());
             }
             if self.shared.exited.load(Ordering::SeqCst) {
-                return Err(self.shared.error(self.name).unwrap_or_else(|| {
+                return Err(self.shared.error(self.kind).unwrap_or_else(|| {
                     BackendError::new(
                         ErrorKind::Disconnected,
-                        self.name,
+                        self.kind,
                         "the I/O thread has stopped",
                     )
                 }));
@@ -355,7 +354,7 @@ impl DacBackend for HwBackend {
             if t0.elapsed() > SAFE_STATE_TIMEOUT {
                 return Err(BackendError::new(
                     ErrorKind::Timeout,
-                    self.name,
+                    self.kind,
                     format!(
                         "0 V codes not confirmed within {} ms",
                         SAFE_STATE_TIMEOUT.as_millis()
@@ -414,19 +413,78 @@ impl Every {
     }
 }
 
-/// Waits up to `timeout` for the I/O thread's start-up result; on failure or time-out the
-/// thread is told to stop and is joined, and the error returned.
-pub(crate) fn await_startup(
-    name: &'static str,
-    startup: &std::sync::mpsc::Receiver<Result<(), BackendError>>,
+/// What a backend's I/O thread runs: the start-up (the constructor waits for its result),
+/// then the running loop; after a latched error the degraded loop, which sends nothing but
+/// still tries the safe state (not when the link is gone).
+pub(crate) trait IoLoop {
+    /// Brings the device up (handshake, start-up SDOs).
+    fn startup(&mut self) -> Result<(), BackendError>;
+    /// Runs until [`Shared::stop`]; an error ends it.
+    fn run(&mut self) -> Result<(), BackendError>;
+    /// Puts the 0 V codes on the wire, acknowledged where the protocol acknowledges.
+    fn put_zero(&mut self) -> Result<(), BackendError>;
+    /// Reads input for up to `timeout` (in the degraded loop).
+    fn listen(&mut self, timeout: Duration) -> Result<(), BackendError>;
+    /// The state shared with the tick side.
+    fn shared(&self) -> &Shared;
+    /// The safe-state requests handled so far (compared with [`Shared::safe_req`]).
+    fn safe_handled(&mut self) -> &mut u64;
+
+    /// After a latched error: no more codes or heartbeats, but every safe-state request is
+    /// still tried, until [`Shared::stop`] or the link is gone.
+    fn degraded(&mut self) {
+        while !self.shared().stop.load(Ordering::SeqCst) {
+            let req = self.shared().safe_req.load(Ordering::SeqCst);
+            if req > *self.safe_handled() {
+                *self.safe_handled() = req;
+                match self.put_zero() {
+                    Ok(()) => self.shared().safe_done.store(req, Ordering::SeqCst),
+                    Err(e) if e.kind == ErrorKind::Disconnected => return,
+                    Err(_) => {}
+                }
+            }
+            if let Err(e) = self.listen(Duration::from_millis(1))
+                && e.kind == ErrorKind::Disconnected
+            {
+                return;
+            }
+        }
+    }
+}
+
+/// Starts the I/O thread `name` on what `make` builds there and waits up to `timeout` for
+/// its start-up; on failure or time-out the thread is told to stop and is joined, and the
+/// error returned. When the loop ends the thread sets [`Shared::exited`].
+pub(crate) fn start_io<T: IoLoop>(
+    kind: BackendKind,
+    name: String,
+    shared: &Arc<Shared>,
     timeout: Duration,
-    shared: &Shared,
-    thread: JoinHandle<()>,
+    make: impl FnOnce() -> T + Send + 'static,
 ) -> Result<JoinHandle<()>, BackendError> {
-    let started = startup.recv_timeout(timeout).unwrap_or_else(|_| {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let sh = Arc::clone(shared);
+    let thread = std::thread::Builder::new()
+        .name(name)
+        .spawn(move || {
+            let mut io = make();
+            let r = io.startup();
+            let ok = r.is_ok();
+            let _ = tx.send(r);
+            if ok && let Err(e) = io.run() {
+                let gone = e.kind == ErrorKind::Disconnected;
+                sh.fail(e.kind, e.source.to_string());
+                if !gone {
+                    io.degraded();
+                }
+            }
+            sh.exited.store(true, Ordering::SeqCst);
+        })
+        .map_err(|e| BackendError::new(ErrorKind::Other, kind, e))?;
+    let started = rx.recv_timeout(timeout).unwrap_or_else(|_| {
         Err(BackendError::new(
             ErrorKind::Timeout,
-            name,
+            kind,
             "start-up did not finish",
         ))
     });
@@ -444,25 +502,25 @@ impl HwBackend {
     /// A started backend whose first notice is `summary` followed by the calibration
     /// report (also printed on stderr).
     pub(crate) fn with_report(
-        name: &'static str,
+        kind: BackendKind,
         shared: Arc<Shared>,
         thread: JoinHandle<()>,
         cal: Calibration,
         armed: bool,
         summary: &str,
     ) -> Self {
-        let text = calibration_text(name, &cal);
+        let text = calibration_text(kind, &cal);
         eprint!("{text}");
         let notice = BackendNotice::Info(format!(
             "{summary}; {}",
             text.trim_end().replace('\n', "; ")
         ));
-        Self::new(name, shared, thread, cal, armed, vec![notice])
+        Self::new(kind, shared, thread, cal, armed, vec![notice])
     }
 }
 
 /// The calibration report as text lines (stderr and the `info` event).
-pub fn calibration_text(backend: &str, cal: &Calibration) -> String {
+pub fn calibration_text(backend: BackendKind, cal: &Calibration) -> String {
     let mut s = String::new();
     for c in cal.report().channels {
         s.push_str(&format!(

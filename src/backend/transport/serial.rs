@@ -1,18 +1,21 @@
-//! A serial port for the I/O threads (`serial` and `slcan` backends): opened and configured
-//! with `serialport` (raw 8N1, no flow control, exclusive), read with `poll(2)` and a short
-//! timeout so that a vanished device (USB unplugged, pseudo-terminal master closed) is seen
-//! as `POLLHUP`/`EIO` and reported as [`ErrorKind::Disconnected`].
+//! A serial port for the I/O threads (`serial` and `slcan` backends) and for `hil-sim`:
+//! opened and configured with `serialport` (raw 8N1, no flow control, exclusive), read with
+//! `poll(2)` and a short timeout so that a vanished device (USB unplugged, pseudo-terminal
+//! master closed) is seen as `POLLHUP`/`EIO` and reported as [`ErrorKind::Disconnected`].
+//! [`SerialIo::open_pty`] serves the master side of a new pseudo-terminal the same way.
 
 use std::io::{self, Write};
-use std::os::fd::AsRawFd;
+use std::os::fd::{AsRawFd, FromRawFd, IntoRawFd};
 use std::time::Duration;
 
-use super::{BackendError, ErrorKind};
+use crate::backend::{BackendError, ErrorKind};
+use crate::config::BackendKind;
 
 /// An open serial device.
 pub struct SerialIo {
     port: serialport::TTYPort,
     path: String,
+    backend: BackendKind,
 }
 
 impl std::fmt::Debug for SerialIo {
@@ -45,7 +48,7 @@ impl SerialIo {
     ///
     /// # Errors
     /// `Disconnected` if the device does not exist or cannot be opened.
-    pub fn open(backend: &'static str, path: &str, baud: u32) -> Result<Self, BackendError> {
+    pub fn open(backend: BackendKind, path: &str, baud: u32) -> Result<Self, BackendError> {
         let port = serialport::new(path, baud)
             .timeout(Duration::from_millis(100))
             .open_native()
@@ -59,10 +62,40 @@ impl SerialIo {
         let io = Self {
             port,
             path: path.to_owned(),
+            backend,
         };
         // Best effort: a pseudo-terminal may not support every flush.
         let _ = serialport::SerialPort::clear(&io.port, serialport::ClearBuffer::All);
         Ok(io)
+    }
+
+    /// Creates a pseudo-terminal in raw mode and returns its master side as a port, with the
+    /// path of the slave (the device a controller opens, exclusively). The slave is closed
+    /// here, so that a controller's hang-up is seen (reads report it until one opens it).
+    ///
+    /// # Errors
+    /// `Other` if the pseudo-terminal cannot be created or configured.
+    pub fn open_pty(backend: BackendKind) -> Result<Self, BackendError> {
+        use nix::sys::termios::{SetArg, cfmakeraw, tcgetattr, tcsetattr};
+        let fail = |what: &str, e: nix::Error| {
+            BackendError::new(ErrorKind::Other, backend, format!("{what}: {e}"))
+        };
+        let r = nix::pty::openpty(None, None).map_err(|e| fail("openpty", e))?;
+        let mut t = tcgetattr(&r.slave).map_err(|e| fail("tcgetattr", e))?;
+        cfmakeraw(&mut t);
+        tcsetattr(&r.slave, SetArg::TCSANOW, &t).map_err(|e| fail("tcsetattr", e))?;
+        let path = nix::unistd::ttyname(&r.slave).map_err(|e| fail("ttyname", e))?;
+        drop(r.slave);
+        // SAFETY: the descriptor is open and owned by nothing else once taken from `r.master`.
+        let mut port = unsafe { serialport::TTYPort::from_raw_fd(r.master.into_raw_fd()) };
+        // `from_raw_fd` locks the master exclusively; nothing else opens it, and the lock
+        // must not stand in the way of the slave's own exclusive open (best effort).
+        let _ = port.set_exclusive(false);
+        Ok(Self {
+            port,
+            path: path.display().to_string(),
+            backend,
+        })
     }
 
     /// The device path.
@@ -84,6 +117,37 @@ impl SerialIo {
     /// `UnexpectedEof` when the other end hung up, else the I/O error.
     pub fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
         poll_read(self.port.as_raw_fd(), buf, timeout)
+    }
+
+    /// [`write_all`](Self::write_all) for a link driver: the failure as its backend's error
+    /// (`write to PATH: ...`, kind from [`io_kind`]).
+    ///
+    /// # Errors
+    /// The write's failure.
+    pub fn send(&mut self, bytes: &[u8]) -> Result<(), BackendError> {
+        self.write_all(bytes).map_err(|e| {
+            BackendError::new(
+                io_kind(&e),
+                self.backend,
+                format!("write to {}: {e}", self.path),
+            )
+        })
+    }
+
+    /// [`read_timeout`](Self::read_timeout) for a link driver: the failure as its backend's
+    /// error (`read from PATH: ...`, kind from [`io_kind`]; a timed-out read is `Other`, not
+    /// a device `Timeout`: only a missing answer is).
+    ///
+    /// # Errors
+    /// The read's failure (a hang-up is `Disconnected`).
+    pub fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, BackendError> {
+        self.read_timeout(buf, timeout).map_err(|e| {
+            let kind = match io_kind(&e) {
+                ErrorKind::Timeout => ErrorKind::Other,
+                k => k,
+            };
+            BackendError::new(kind, self.backend, format!("read from {}: {e}", self.path))
+        })
     }
 }
 

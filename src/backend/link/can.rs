@@ -13,43 +13,18 @@
 
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use super::calibration::{Calibration, Channel};
-use super::canopen::{
-    self, CanFrame, CanOpenMessage, NmtCommand, NmtState, NodeId, StartupConfig, encode_heartbeat,
-    encode_nmt, encode_rpdo2, encode_sync, startup_sdos,
+use super::io_thread::{Every, HwBackend, IoLoop, Shared, TxCodes, WINDOW, ack_timeout, start_io};
+use crate::backend::transport::{CanLink, SocketCanLink};
+use crate::backend::{BackendError, ErrorKind};
+use crate::config::BackendKind;
+use crate::log::MeasuredSample;
+use crate::wire::calibration::{Calibration, Channel};
+use crate::wire::canopen::{
+    self, CanFrame, CanOpenMessage, NmtCommand, NmtState, NodeId, STARTUP_SDO_COUNT, SdoDownload,
+    StartupConfig, encode_heartbeat, encode_nmt, encode_rpdo2, encode_sync, startup_sdos,
 };
-use super::io_thread::{Every, HwBackend, Shared, TxCodes, WINDOW, ack_timeout, await_startup};
-use super::{BackendError, ErrorKind, MeasuredSample};
-
-/// Moves CAN frames (SocketCAN socket, SLCAN adapter). Used only by the I/O thread.
-pub trait CanLink: Send + 'static {
-    /// Brings the link up (adapter: close, bitrate, open).
-    ///
-    /// # Errors
-    /// The link's error.
-    fn init(&mut self) -> Result<(), BackendError>;
-    /// Queues one frame for the bus.
-    ///
-    /// # Errors
-    /// The link's error.
-    fn send(&mut self, frame: &CanFrame) -> Result<(), BackendError>;
-    /// The next received frame within `timeout` (`None`: nothing arrived).
-    ///
-    /// # Errors
-    /// The link's error (e.g. `Protocol` for an adapter's BEL, `BusOff`).
-    fn recv(&mut self, timeout: Duration) -> Result<Option<CanFrame>, BackendError>;
-    /// Frames sent and not yet acknowledged by the adapter (0 for SocketCAN).
-    fn unacked(&self) -> usize {
-        0
-    }
-    /// How long the oldest unacknowledged frame has waited.
-    fn oldest_unacked(&self) -> Option<Duration> {
-        None
-    }
-}
 
 /// The node id the controller uses for its own heartbeat: 127, or 126 if the module is 127.
 pub fn controller_node(module: NodeId) -> NodeId {
@@ -87,8 +62,8 @@ pub struct CanSettings {
 /// `Disconnected` if the interface cannot be opened (no kernel CAN: errno 97), `Timeout` if
 /// an SDO is not answered, `Protocol` if one is aborted.
 pub fn open(s: &CanSettings) -> Result<HwBackend, BackendError> {
-    let link = super::transport_socketcan::SocketCanLink::open(&s.interface)?;
-    start("can", link, &s.params, &s.interface)
+    let link = SocketCanLink::open(&s.interface)?;
+    start(BackendKind::Can, link, &s.params, &s.interface)
 }
 
 /// Starts the CANopen I/O thread on `link`, waits for the start-up to finish.
@@ -96,7 +71,7 @@ pub fn open(s: &CanSettings) -> Result<HwBackend, BackendError> {
 /// # Errors
 /// The start-up's error (see the module docs).
 pub fn start<L: CanLink>(
-    name: &'static str,
+    kind: BackendKind,
     link: L,
     p: &CanOpenParams,
     device: &str,
@@ -109,36 +84,29 @@ pub fn start<L: CanLink>(
         heartbeat_period_ms: p.heartbeat_ms,
         zero_codes,
     };
-    let sdos = startup_sdos(&startup).map_err(|e| BackendError::new(ErrorKind::Other, name, e))?;
+    let sdos = startup_sdos(&startup).map_err(|e| BackendError::new(ErrorKind::Other, kind, e))?;
     let shared = Shared::new();
-    let (tx, rx) = mpsc::channel();
     let sh = Arc::clone(&shared);
     let params = *p;
-    let thread = std::thread::Builder::new()
-        .name(format!("{name}-io"))
-        .spawn(move || {
-            let mut m = Master {
-                name,
-                link,
-                shared: sh,
-                p: params,
-                controller: startup.controller,
-                zero_codes,
-                hb: Every::new(Duration::from_millis(u64::from(params.heartbeat_ms))),
-                hb_period: Duration::from_millis(u64::from(params.heartbeat_ms)),
-                ack_timeout: ack_timeout(u32::from(params.heartbeat_ms)),
-                safe_handled: 0,
-            };
-            let r = m.startup(&sdos);
-            let ok = r.is_ok();
-            let _ = tx.send(r);
-            if ok {
-                m.run();
-            }
-            m.shared.exited.store(true, Ordering::SeqCst);
-        })
-        .map_err(|e| BackendError::new(ErrorKind::Other, name, e))?;
-    let thread = await_startup(name, &rx, Duration::from_secs(10), &shared, thread)?;
+    let thread = start_io(
+        kind,
+        format!("{kind}-io"),
+        &shared,
+        Duration::from_secs(10),
+        move || Master {
+            kind,
+            link,
+            shared: sh,
+            p: params,
+            controller: startup.controller,
+            zero_codes,
+            sdos,
+            hb: Every::new(Duration::from_millis(u64::from(params.heartbeat_ms))),
+            hb_period: Duration::from_millis(u64::from(params.heartbeat_ms)),
+            ack_timeout: ack_timeout(u32::from(params.heartbeat_ms)),
+            safe_handled: 0,
+        },
+    )?;
     let summary = format!(
         "CANopen module {} on {device}: start-up SDOs acknowledged (error value = 0 V codes \
          {zero_codes:?}, error mode 1, consumer heartbeat {} ms of node {}), NMT start sent",
@@ -147,17 +115,18 @@ pub fn start<L: CanLink>(
         startup.controller,
     );
     Ok(HwBackend::with_report(
-        name, shared, thread, cal, p.armed, &summary,
+        kind, shared, thread, cal, p.armed, &summary,
     ))
 }
 
 struct Master<L: CanLink> {
-    name: &'static str,
+    kind: BackendKind,
     link: L,
     shared: Arc<Shared>,
     p: CanOpenParams,
     controller: NodeId,
     zero_codes: [i32; 3],
+    sdos: [SdoDownload; STARTUP_SDO_COUNT],
     hb: Every,
     hb_period: Duration,
     ack_timeout: Duration,
@@ -170,7 +139,7 @@ fn to_i16(codes: [i32; 3]) -> [i16; 3] {
 
 impl<L: CanLink> Master<L> {
     fn err(&self, kind: ErrorKind, text: String) -> BackendError {
-        BackendError::new(kind, self.name, text)
+        BackendError::new(kind, self.kind, text)
     }
 
     fn heartbeat_if_due(&mut self, force_alive: bool) -> Result<(), BackendError> {
@@ -221,11 +190,13 @@ impl<L: CanLink> Master<L> {
         }
         Ok(())
     }
+}
 
-    fn startup(&mut self, sdos: &[canopen::SdoDownload]) -> Result<(), BackendError> {
+impl<L: CanLink> IoLoop for Master<L> {
+    fn startup(&mut self) -> Result<(), BackendError> {
         self.link.init()?;
         self.heartbeat_if_due(true)?;
-        for sdo in sdos {
+        for sdo in self.sdos {
             self.send(&sdo.encode())?;
             let t0 = Instant::now();
             loop {
@@ -258,55 +229,7 @@ impl<L: CanLink> Master<L> {
         Ok(())
     }
 
-    fn run(&mut self) {
-        if let Err(e) = self.run_inner() {
-            let gone = e.kind == ErrorKind::Disconnected;
-            self.shared.fail(e.kind, e.source.to_string());
-            if !gone {
-                self.degraded();
-            }
-        }
-    }
-
-    fn put_zero(&mut self) -> Result<(), BackendError> {
-        self.send(&encode_rpdo2(self.p.node, to_i16(self.zero_codes)))?;
-        if self.p.sync {
-            self.send(&encode_sync())?;
-        }
-        let t0 = Instant::now();
-        while self.link.unacked() > 0 {
-            if t0.elapsed() > self.ack_timeout {
-                return Err(self.err(
-                    ErrorKind::Timeout,
-                    "the adapter did not acknowledge the 0 V codes".into(),
-                ));
-            }
-            if let Some(f) = self.link.recv(Duration::from_millis(1))? {
-                self.handle(&f);
-            }
-        }
-        Ok(())
-    }
-
-    fn degraded(&mut self) {
-        while !self.shared.stop.load(Ordering::SeqCst) {
-            let req = self.shared.safe_req.load(Ordering::SeqCst);
-            if req > self.safe_handled {
-                self.safe_handled = req;
-                match self.put_zero() {
-                    Ok(()) => self.shared.safe_done.store(req, Ordering::SeqCst),
-                    Err(e) if e.kind == ErrorKind::Disconnected => return,
-                    Err(_) => {}
-                }
-            }
-            match self.link.recv(Duration::from_millis(1)) {
-                Err(e) if e.kind == ErrorKind::Disconnected => return,
-                _ => {}
-            }
-        }
-    }
-
-    fn run_inner(&mut self) -> Result<(), BackendError> {
+    fn run(&mut self) -> Result<(), BackendError> {
         while !self.shared.stop.load(Ordering::SeqCst) {
             let req = self.shared.safe_req.load(Ordering::SeqCst);
             if req > self.safe_handled {
@@ -336,5 +259,37 @@ impl<L: CanLink> Master<L> {
             self.check_unacked()?;
         }
         Ok(())
+    }
+
+    fn put_zero(&mut self) -> Result<(), BackendError> {
+        self.send(&encode_rpdo2(self.p.node, to_i16(self.zero_codes)))?;
+        if self.p.sync {
+            self.send(&encode_sync())?;
+        }
+        let t0 = Instant::now();
+        while self.link.unacked() > 0 {
+            if t0.elapsed() > self.ack_timeout {
+                return Err(self.err(
+                    ErrorKind::Timeout,
+                    "the adapter did not acknowledge the 0 V codes".into(),
+                ));
+            }
+            if let Some(f) = self.link.recv(Duration::from_millis(1))? {
+                self.handle(&f);
+            }
+        }
+        Ok(())
+    }
+
+    fn listen(&mut self, timeout: Duration) -> Result<(), BackendError> {
+        self.link.recv(timeout).map(drop)
+    }
+
+    fn shared(&self) -> &Shared {
+        &self.shared
+    }
+
+    fn safe_handled(&mut self) -> &mut u64 {
+        &mut self.safe_handled
     }
 }
