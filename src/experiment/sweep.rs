@@ -43,7 +43,7 @@ use crate::actuation::seconds_to_ticks;
 use crate::backend::factory::{FactoryError, HardwareOptions, open_backend};
 use crate::backend::{BackendError, DacBackend, Telemetry};
 use crate::config::{BackendKind, Config, ConfigError, Fidelity, Overrun};
-use crate::log::{LogError, LogOptions, LogWriter, topics};
+use crate::log::{LogError, LogOptions, LogWriter, ShellState};
 use crate::model::{Cone, ModelError};
 use crate::runtime::control_loop::{LoopExit, LoopSettings, Progress, StopSignal, run_loop};
 use crate::runtime::{MonotonicClock, OverrunPolicy, RealtimeOptions, RuntimeError, VirtualClock};
@@ -838,34 +838,13 @@ fn run_point(
 
 /// θ_unwrapped of every `/shell/state` message of a finished MCAP, in log order.
 pub fn read_theta(path: &Path) -> Result<Vec<f64>, SweepError> {
-    #[derive(Deserialize)]
-    struct View {
-        theta_unwrapped_rad: f64,
-    }
-    let bytes = fs::read(path).map_err(io_err(path))?;
-    let stream = mcap::MessageStream::new(&bytes).map_err(|e| {
-        SweepError::Log(LogError::NotMcap {
-            path: path.to_owned(),
-            source: e,
-        })
-    })?;
-    let mut out = Vec::new();
-    for m in stream {
-        let m = m.map_err(|e| {
-            SweepError::Log(LogError::NotMcap {
-                path: path.to_owned(),
-                source: e,
-            })
-        })?;
-        if m.channel.topic == topics::SHELL_STATE {
-            let v: View = serde_json::from_slice(&m.data).map_err(|source| SweepError::Json {
-                path: path.to_owned(),
-                source,
-            })?;
-            out.push(v.theta_unwrapped_rad);
-        }
-    }
-    Ok(out)
+    let mut states = crate::log::read::topic::<ShellState>(path)?;
+    let theta = states
+        .by_ref()
+        .map(|s| s.map(|s| s.message.theta_unwrapped_rad))
+        .collect::<Result<_, _>>()?;
+    states.require_complete()?;
+    Ok(theta)
 }
 
 fn compare_theta(

@@ -77,6 +77,25 @@ pub enum LogError {
         /// The mcap crate's error.
         source: mcap::McapError,
     },
+    /// A message could not be decoded as its topic's schema type.
+    #[error("cannot decode a {topic} message in {}: {source}", path.display())]
+    Decode {
+        /// The file being read.
+        path: PathBuf,
+        /// The topic of the message.
+        topic: &'static str,
+        /// serde_json's error.
+        source: serde_json::Error,
+    },
+    /// The file ends before its footer (a killed run's, or damaged) where a finished file
+    /// was needed.
+    #[error("{} is not a finished MCAP file: {reason}", path.display())]
+    Truncated {
+        /// The file concerned.
+        path: PathBuf,
+        /// Why reading stopped.
+        reason: String,
+    },
     /// The options given to [`LogWriter::create`](super::LogWriter::create) are unusable.
     #[error("invalid log options for {}: {reason}", path.display())]
     InvalidOptions {

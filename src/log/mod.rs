@@ -9,6 +9,8 @@
 //!   queue drops and counts, never waits; the count lands in the file as a
 //!   `dropped_records` event.
 //! - [`McapTracingLayer`]: `tracing` events to `/log`.
+//! - [`read`]: reading a run log back, also a killed run's: every message in file order
+//!   ([`LogReader`]) or one topic as its schema type ([`read::topic`]).
 //! - [`summarize`]: `precess log summary FILE`, robust to files of killed runs.
 //!
 //! ```no_run
@@ -21,6 +23,7 @@
 
 mod error;
 pub mod messages;
+pub mod read;
 mod record;
 mod scene;
 mod sender;
@@ -33,6 +36,7 @@ pub use messages::{
     ActuationCommand, BackendName, DacWrite, Event, EventKind, LogLine, LoopTiming, ShellMeasured,
     ShellState, TopicMessage, WriteResult, topics,
 };
+pub use read::{LogReader, ReadStatus, Stamped};
 pub use record::{EventDetail, EventRecord, FaultReason, Record};
 pub use scene::{
     Color, FoxgloveTime, KeyValuePair, Pose, Quaternion, SceneEntity, SceneEntityDeletion,

@@ -1,22 +1,19 @@
 //! `precess log summary FILE`: what a run did, read back from its MCAP log.
 //!
-//! The file is read with the streaming record reader, front to back, so a log whose process
-//! was killed (no summary section, no footer, maybe a half-written chunk) is summarised up to
-//! its last complete chunk and flagged `truncated` instead of failing.
+//! The file is read with [`LogReader`], front to back, so a log whose process was killed (no
+//! summary section, no footer, maybe a half-written chunk) is summarised up to its last
+//! complete chunk and flagged `truncated` instead of failing.
 
 use std::collections::BTreeMap;
 use std::fmt;
-use std::fs::File;
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use hdrhistogram::Histogram;
-use mcap::records::Record as McapRecord;
-use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::{Deserialize, Serialize};
 
 use super::error::LogError;
 use super::messages::topics;
+use super::read::{Entry, LogReader, Metadata, ReadStatus};
 use super::writer::CONFIG_METADATA_NAME;
 
 /// Three percentiles and the maximum of a distribution, in microseconds.
@@ -105,62 +102,27 @@ pub struct RunSummary {
 /// Reads the log at `path` and summarises it. Fails only if the file cannot be read or is
 /// not an MCAP file at all; a truncated or damaged tail gives `truncated: true`.
 pub fn summarize(path: &Path) -> Result<RunSummary, LogError> {
-    let read_err = |source| LogError::Read {
-        path: path.to_owned(),
-        source,
-    };
-    let mut file = File::open(path).map_err(read_err)?;
-    let len = file.metadata().map_err(read_err)?.len();
-    // Bounds every buffered record (a damaged length must not allocate the moon) while still
-    // admitting any chunk of a file this size; chunk CRCs are checked before any of a chunk's
-    // messages is counted.
-    let limit = usize::try_from(len).unwrap_or(usize::MAX).max(256 << 20);
-    let mut reader = LinearReader::new_with_options(
-        LinearReaderOptions::default()
-            .with_record_length_limit(limit)
-            .with_prevalidate_chunk_crcs(true),
-    );
+    let mut reader = LogReader::open(path)?;
     let mut acc = Accumulator::default();
-    let mut seen_header = false;
-    let mut seen_footer = false;
-    let mut stream_error: Option<mcap::McapError> = None;
-    while let Some(event) = reader.next_event() {
-        match event {
-            Ok(LinearReadEvent::ReadRequest(n)) => {
-                let read = file.read(reader.insert(n)).map_err(read_err)?;
-                reader.notify_read(read);
-            }
-            Ok(LinearReadEvent::Record { opcode, data }) => {
-                match mcap::parse_record(opcode, data) {
-                    Ok(McapRecord::Header(_)) => seen_header = true,
-                    Ok(McapRecord::Footer(_)) => seen_footer = true,
-                    Ok(rec) => acc.record(rec),
-                    Err(e) => {
-                        stream_error = Some(e);
-                        break;
-                    }
-                }
-            }
-            Err(e) => {
-                stream_error = Some(e);
-                break;
+    while let Some(entry) = reader.next_entry() {
+        match entry? {
+            Entry::Metadata(m) => acc.metadata(m),
+            Entry::Message(m) => {
+                acc.message(&m.channel.topic, m.log_time_ns, m.data);
+                *acc.counts.entry(m.channel.topic.clone()).or_insert(0) += 1;
             }
         }
     }
-    if !seen_header {
-        return Err(LogError::NotMcap {
-            path: path.to_owned(),
-            source: stream_error.unwrap_or(mcap::McapError::BadMagic),
-        });
-    }
-    let truncated = stream_error.is_some() || !seen_footer;
-    let read_error = match (&stream_error, seen_footer) {
-        (Some(e), _) => Some(e.to_string()),
-        (None, false) => Some("no footer".to_owned()),
-        (None, true) => None,
+    let (truncated, read_error) = match reader.status() {
+        ReadStatus::Truncated { reason } => (true, Some(reason.clone())),
+        ReadStatus::Complete | ReadStatus::Reading => (false, None),
     };
     Ok(acc.into_summary(path.to_owned(), truncated, read_error))
 }
+
+// The views below read only what the summary needs, every field optional: a summary reads
+// files of other versions (fields may be added) and non-finite floats (written as `null`),
+// which the strict schema types of `log::read::topic` would refuse.
 
 #[derive(Deserialize)]
 struct TimingView {
@@ -192,7 +154,6 @@ struct EventView {
 
 /// Running totals while the file streams by.
 struct Accumulator {
-    channels: BTreeMap<u16, String>,
     config: Option<serde_json::Value>,
     counts: BTreeMap<String, u64>,
     first: Option<u64>,
@@ -217,7 +178,6 @@ impl Default for Accumulator {
         // Three significant figures, auto-resizing: cannot fail.
         let histogram = || Histogram::new(3).expect("3 significant figures are valid");
         Self {
-            channels: BTreeMap::new(),
             config: None,
             counts: BTreeMap::new(),
             first: None,
@@ -269,37 +229,24 @@ fn percentiles(h: &Histogram<u64>) -> Option<PercentilesUs> {
 }
 
 impl Accumulator {
-    fn record(&mut self, rec: McapRecord<'_>) {
-        match rec {
-            McapRecord::Channel(ch) => {
-                self.channels.insert(ch.id, ch.topic);
-            }
-            McapRecord::Metadata(m) if m.name == CONFIG_METADATA_NAME => {
-                let parsed = m
-                    .metadata
-                    .get("json")
-                    .and_then(|j| serde_json::from_str::<serde_json::Value>(j).ok());
-                self.config = parsed.or_else(|| {
-                    (!m.metadata.is_empty()).then(|| {
-                        serde_json::Value::Object(
-                            m.metadata
-                                .into_iter()
-                                .map(|(k, v)| (k, serde_json::Value::String(v)))
-                                .collect(),
-                        )
-                    })
-                });
-            }
-            McapRecord::Message { header, data } => {
-                let topic = match self.channels.get(&header.channel_id) {
-                    Some(t) => t.clone(),
-                    None => format!("<channel {}>", header.channel_id),
-                };
-                self.message(&topic, header.log_time, &data);
-                *self.counts.entry(topic).or_insert(0) += 1;
-            }
-            _ => {}
+    fn metadata(&mut self, m: Metadata) {
+        if m.name != CONFIG_METADATA_NAME {
+            return;
         }
+        let parsed = m
+            .metadata
+            .get("json")
+            .and_then(|j| serde_json::from_str::<serde_json::Value>(j).ok());
+        self.config = parsed.or_else(|| {
+            (!m.metadata.is_empty()).then(|| {
+                serde_json::Value::Object(
+                    m.metadata
+                        .into_iter()
+                        .map(|(k, v)| (k, serde_json::Value::String(v)))
+                        .collect(),
+                )
+            })
+        });
     }
 
     fn message(&mut self, topic: &str, log_time: u64, data: &[u8]) {
