@@ -69,7 +69,6 @@ fn allocations_for(plateau_s: f64, fidelity: SimFidelity) -> (u64, u64) {
         overrun: OverrunPolicy::Skip,
         stop_at_tick: None,
         amplitude_v: 1000.0,
-        epoch_offset_ns: None,
         blocking_log: false,
         scene_every_ticks: None,
         radius_m: 0.1225,

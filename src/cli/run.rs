@@ -213,12 +213,11 @@ pub fn run(a: RunArgs) -> CliResult {
         Overrun::Skip => OverrunPolicy::Skip,
         Overrun::CatchUp => OverrunPolicy::CatchUp,
     };
-    let mut settings = LoopSettings {
+    let settings = LoopSettings {
         rate_hz,
         overrun,
         stop_at_tick,
         amplitude_v: cfg.waveform.amplitude_v,
-        epoch_offset_ns: None,
         blocking_log: a.virtual_time,
         scene_every_ticks: (cfg.log.scene_hz > 0.0)
             .then(|| ((f64::from(rate_hz) / cfg.log.scene_hz).round() as u64).max(1)),
@@ -239,7 +238,6 @@ pub fn run(a: RunArgs) -> CliResult {
         )
     } else {
         let mut clock = MonotonicClock::new().map_err(|e| CliError::failure(e.to_string()))?;
-        settings.epoch_offset_ns = Some(clock.unix_epoch_offset_ns());
         let opts = if a.no_realtime {
             RealtimeOptions::none()
         } else {

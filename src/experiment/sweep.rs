@@ -590,7 +590,7 @@ fn drive(
     if let Telemetry::Simulated(s) = probe.inner.telemetry() {
         probe.theta_first = Some(s.theta_unwrapped_rad);
     }
-    let mut settings = LoopSettings {
+    let settings = LoopSettings {
         rate_hz: cfg.r#loop.rate_hz,
         overrun: match cfg.r#loop.overrun {
             Overrun::Skip => OverrunPolicy::Skip,
@@ -598,7 +598,6 @@ fn drive(
         },
         stop_at_tick: None,
         amplitude_v: cfg.waveform.amplitude_v,
-        epoch_offset_ns: None,
         blocking_log: clock == ClockKind::Virtual,
         scene_every_ticks: None,
         radius_m: cfg.shell.radius_m,
@@ -616,7 +615,6 @@ fn drive(
         )?,
         ClockKind::Real => {
             let mut c = MonotonicClock::new()?;
-            settings.epoch_offset_ns = Some(c.unix_epoch_offset_ns());
             run_loop(
                 &mut c,
                 &mut probe,

@@ -22,6 +22,13 @@ pub trait Clock {
 
     /// `true` for a simulated clock whose time moves only when slept on or advanced.
     fn is_virtual(&self) -> bool;
+
+    /// What to add to a [`now_ns`](Self::now_ns) value to stamp a log with Unix-epoch
+    /// nanoseconds; `None` (the default) for a clock with no place on the wall clock, whose
+    /// logs count time from the run's start (a virtual clock).
+    fn log_epoch_offset_ns(&self) -> Option<u64> {
+        None
+    }
 }
 
 impl<C: Clock + ?Sized> Clock for &mut C {
@@ -36,6 +43,10 @@ impl<C: Clock + ?Sized> Clock for &mut C {
     fn is_virtual(&self) -> bool {
         (**self).is_virtual()
     }
+
+    fn log_epoch_offset_ns(&self) -> Option<u64> {
+        (**self).log_epoch_offset_ns()
+    }
 }
 
 impl<C: Clock + ?Sized> Clock for Box<C> {
@@ -49,6 +60,10 @@ impl<C: Clock + ?Sized> Clock for Box<C> {
 
     fn is_virtual(&self) -> bool {
         (**self).is_virtual()
+    }
+
+    fn log_epoch_offset_ns(&self) -> Option<u64> {
+        (**self).log_epoch_offset_ns()
     }
 }
 
@@ -170,6 +185,12 @@ impl Clock for MonotonicClock {
     fn is_virtual(&self) -> bool {
         false
     }
+
+    /// [`unix_epoch_offset_ns`](Self::unix_epoch_offset_ns): real-time logs carry
+    /// Unix-epoch stamps.
+    fn log_epoch_offset_ns(&self) -> Option<u64> {
+        Some(self.unix_epoch_offset_ns)
+    }
 }
 
 /// A simulated clock: time moves only when slept on or advanced, as fast as the CPU allows.
@@ -222,6 +243,7 @@ mod tests {
     fn virtual_clock_jumps_to_deadlines_and_never_goes_back() {
         let mut clock = VirtualClock::new();
         assert!(clock.is_virtual());
+        assert_eq!(clock.log_epoch_offset_ns(), None);
         assert_eq!(clock.now_ns(), 0);
         clock.sleep_until_ns(1_000);
         assert_eq!(clock.now_ns(), 1_000);
@@ -274,6 +296,19 @@ mod tests {
             "{epoch_ns} vs {system_ns}"
         );
         assert!(clock.unix_epoch_offset_ns() > 1_600_000_000 * NS_PER_S);
+        assert_eq!(
+            clock.log_epoch_offset_ns(),
+            Some(clock.unix_epoch_offset_ns())
+        );
+        // Through the blanket impls too.
+        fn offset<C: Clock>(clock: C) -> Option<u64> {
+            clock.log_epoch_offset_ns()
+        }
+        assert_eq!(offset(&mut clock), Some(clock.unix_epoch_offset_ns()));
+        assert_eq!(
+            offset(Box::new(clock.clone())),
+            Some(clock.unix_epoch_offset_ns())
+        );
     }
 
     #[test]

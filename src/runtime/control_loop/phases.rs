@@ -1,0 +1,317 @@
+//! The steps of one tick, in order: signals → chain → write (with the retry policy) →
+//! bookkeeping (the chain's events, the write record, the command) → telemetry → timing.
+//!
+//! The time-critical part (signals, chain, write) comes first and does nothing else;
+//! events, records and statistics follow it (copper-rs's `process` / `postprocess`). Every
+//! step is allocation-free: records are plain data pushed to the log queue.
+
+use std::ops::ControlFlow;
+
+use crate::actuation::{Actuator, ChainOutput, Command};
+use crate::backend::{BackendError, BackendNotice, DacBackend, ErrorKind, Telemetry};
+use crate::log::messages::{
+    ActuationCommand, BackendName, DacWrite, EventKind, LoopTiming, ShellMeasured, ShellState,
+    WriteResult,
+};
+use crate::log::{EventDetail, Record};
+
+use super::state::{LoopState, Tick};
+use super::{LoopExit, Progress, StopSignal, WRITE_RETRIES};
+
+/// What the signals ask of this tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum SignalStep {
+    /// Carry on.
+    Run,
+    /// Start the soft stop now (first signal, or the `--duration` tick).
+    RampOut,
+    /// 0 V at once and end the run (second signal).
+    ZeroNow,
+}
+
+impl SignalStep {
+    /// The decision for `signals` received so far, whether the `--duration` stop is due,
+    /// and whether the soft stop was already requested.
+    pub(super) fn decide(signals: u32, stop_due: bool, stop_requested: bool) -> Self {
+        if signals >= 2 {
+            SignalStep::ZeroNow
+        } else if (signals == 1 || stop_due) && !stop_requested {
+            SignalStep::RampOut
+        } else {
+            SignalStep::Run
+        }
+    }
+}
+
+/// Writes with the error policy: `Timeout` is retried [`WRITE_RETRIES`] times within the
+/// tick; any other kind (or a persisting timeout) is returned.
+pub(super) fn write_with_retry<B: DacBackend + ?Sized>(
+    backend: &mut B,
+    tick: u64,
+    volts: [f64; 3],
+) -> Result<(), BackendError> {
+    let mut attempt = 0;
+    loop {
+        match backend.write_volts(tick, volts) {
+            Ok(()) => return Ok(()),
+            Err(e) if e.kind == ErrorKind::Timeout && attempt < WRITE_RETRIES => attempt += 1,
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+fn backend_name(name: &str) -> BackendName {
+    match name {
+        "can" => BackendName::Can,
+        "slcan" => BackendName::Slcan,
+        "serial" => BackendName::Serial,
+        _ => BackendName::Sim,
+    }
+}
+
+/// The `/actuation/command` message of one tick.
+#[inline]
+fn command_msg(
+    t: &Tick,
+    phase_rad: f64,
+    amplitude_v: f64,
+    envelope: f64,
+    raw_v: [f64; 3],
+    out: &ChainOutput,
+) -> ActuationCommand {
+    ActuationCommand {
+        t_s: t.t_s,
+        phase_rad,
+        amplitude_v,
+        envelope,
+        raw_v,
+        out_v: out.out_v,
+        clamped: out.clamped,
+        slew_limited: out.slew_limited,
+    }
+}
+
+impl LoopState<'_> {
+    /// One tick through every step; `Break` ends the run.
+    pub(super) fn run_tick<B: DacBackend + ?Sized>(
+        &mut self,
+        t: &Tick,
+        backend: &mut B,
+        actuator: &mut Actuator,
+        stop: &StopSignal,
+        progress: &Progress,
+    ) -> ControlFlow<LoopExit> {
+        let signals = stop.count();
+        let stop_due = self.settings.stop_at_tick.is_some_and(|s| t.tick >= s);
+        match SignalStep::decide(signals, stop_due, self.stop_requested) {
+            SignalStep::ZeroNow => {
+                return ControlFlow::Break(self.zero_now(t, backend, actuator, signals));
+            }
+            SignalStep::RampOut => self.ramp_out(t, actuator, signals),
+            SignalStep::Run => {}
+        }
+        let cmd = actuator.command(t.tick);
+        let written = write_with_retry(backend, t.tick, cmd.out.out_v);
+
+        self.chain_events(t, &cmd, actuator);
+        self.log_write(backend, t, written.as_ref().err().map(|e| e.kind));
+        if let Err(error) = written {
+            return ControlFlow::Break(self.fault(t, backend, error, cmd.out.out_v));
+        }
+        self.report.last_out_v = cmd.out.out_v;
+        let msg = command_msg(
+            t,
+            cmd.phase_rad,
+            self.settings.amplitude_v,
+            cmd.envelope,
+            cmd.raw_v,
+            &cmd.out,
+        );
+        self.logger.send(Record::command(t.log_time_ns, msg));
+        self.telemetry(t, backend, progress, cmd.phase_rad);
+        self.prev_phase = cmd.phase_rad;
+        progress.publish_tick(t.tick);
+        self.report.last_tick = t.tick;
+        self.timing(t);
+        if actuator.is_finished(t.tick) && cmd.out.out_v == [0.0; 3] {
+            return ControlFlow::Break(LoopExit::finished(self.stop_requested, signals));
+        }
+        ControlFlow::Continue(())
+    }
+
+    /// Signals, second one: 0 V now, past the slew limit, and the safe state.
+    fn zero_now<B: DacBackend + ?Sized>(
+        &mut self,
+        t: &Tick,
+        backend: &mut B,
+        actuator: &mut Actuator,
+        signals: u32,
+    ) -> LoopExit {
+        let out = actuator.force_zero();
+        let ok = write_with_retry(backend, t.tick, out.out_v);
+        self.log_write(backend, t, ok.as_ref().err().map(|e| e.kind));
+        let safe_state_ok = backend.safe_state().is_ok();
+        self.report.last_out_v = out.out_v;
+        let phase_rad = actuator.waveform.phase_rad(t.tick, actuator.tick_rate_hz());
+        let msg = command_msg(t, phase_rad, self.settings.amplitude_v, 0.0, [0.0; 3], &out);
+        self.logger.send(Record::command(t.log_time_ns, msg));
+        let n = u64::from(signals);
+        self.logger.event(
+            t.log_time_ns,
+            t.t_s,
+            EventKind::Stop,
+            EventDetail::Count { n },
+        );
+        self.report.last_tick = t.tick;
+        match ok {
+            Ok(()) => LoopExit::Stopped { signals },
+            Err(error) => LoopExit::Fault {
+                error,
+                safe_state_ok,
+            },
+        }
+    }
+
+    /// Signals, first one (or the `--duration` tick): the soft stop starts.
+    fn ramp_out(&mut self, t: &Tick, actuator: &mut Actuator, signals: u32) {
+        actuator.request_stop(t.tick);
+        self.stop_requested = true;
+        let n = u64::from(signals);
+        self.logger.event(
+            t.log_time_ns,
+            t.t_s,
+            EventKind::RampOutStart,
+            EventDetail::Count { n },
+        );
+    }
+
+    /// The chain's events of the tick: faults, clamp and slew edges, the end of the ramp in.
+    fn chain_events(&mut self, t: &Tick, cmd: &Command, actuator: &Actuator) {
+        let logger = &self.logger;
+        self.chain.observe(cmd.raw_v, &cmd.out, |kind, detail| {
+            logger.event(t.log_time_ns, t.t_s, kind, detail);
+        });
+        if !self.ramp_in_logged && actuator.envelope.ramp_in_done(t.tick) {
+            self.ramp_in_logged = true;
+            self.logger.event(
+                t.log_time_ns,
+                t.t_s,
+                EventKind::RampInDone,
+                EventDetail::None,
+            );
+        }
+    }
+
+    /// `/dac/write` for backends that report what they put on the wire; notices to
+    /// `/events`.
+    fn log_write<B: DacBackend + ?Sized>(
+        &self,
+        backend: &mut B,
+        t: &Tick,
+        outcome: Option<ErrorKind>,
+    ) {
+        if let Some(w) = backend.last_write() {
+            let result = match outcome {
+                Some(kind) => WriteResult::from(kind),
+                None if w.disarmed => WriteResult::Disarmed,
+                None => WriteResult::Ok,
+            };
+            let msg = DacWrite {
+                t_s: t.t_s,
+                backend: backend_name(backend.name()),
+                sequence: w.sequence,
+                codes: w.codes,
+                volts: w.volts,
+                result,
+            };
+            self.logger.send(Record::dac_write(t.log_time_ns, msg));
+        }
+        while let Some(n) = backend.take_notice() {
+            let (kind, detail) = match n {
+                BackendNotice::Armed => (EventKind::Armed, EventDetail::None),
+                BackendNotice::Info(text) => (EventKind::Info, EventDetail::Text(text)),
+            };
+            self.logger.event(t.log_time_ns, t.t_s, kind, detail);
+        }
+    }
+
+    /// The write failed after the retry policy: the safe state, the `fault` event.
+    fn fault<B: DacBackend + ?Sized>(
+        &mut self,
+        t: &Tick,
+        backend: &mut B,
+        error: BackendError,
+        out_v: [f64; 3],
+    ) -> LoopExit {
+        let safe_state_ok = backend.safe_state().is_ok();
+        self.logger.backend_fault(t.log_time_ns, t.t_s, error.kind);
+        self.report.last_tick = t.tick;
+        self.report.last_out_v = if safe_state_ok { [0.0; 3] } else { out_v };
+        LoopExit::Fault {
+            error,
+            safe_state_ok,
+        }
+    }
+
+    /// What the backend knows of the shell: `/shell/state` (and the snap event, the scene,
+    /// the published θ) or `/shell/measured`.
+    fn telemetry<B: DacBackend + ?Sized>(
+        &mut self,
+        t: &Tick,
+        backend: &mut B,
+        progress: &Progress,
+        phase_rad: f64,
+    ) {
+        let lt = t.log_time_ns;
+        match backend.telemetry() {
+            Telemetry::Simulated(s) => {
+                if let Some((fraction, dtheta_rad)) = s.snap {
+                    self.report.snaps += 1;
+                    let phase_rad = self.prev_phase + fraction * (phase_rad - self.prev_phase);
+                    let detail = EventDetail::Snap {
+                        phase_rad,
+                        dtheta_rad,
+                    };
+                    self.logger.event(lt, t.t_s, EventKind::Snap, detail);
+                }
+                progress.publish_theta(s.theta_unwrapped_rad);
+                if let Some(n) = self.settings.scene_every_ticks
+                    && t.tick % n.max(1) == 0
+                {
+                    self.logger.send(Record::ShellShape {
+                        log_time_ns: lt,
+                        k_per_m: s.k_per_m,
+                        phi_rad: s.phi_rad,
+                        radius_m: self.settings.radius_m,
+                    });
+                }
+                let msg = ShellState::from_sample(t.t_s, &s);
+                self.logger.send(Record::shell_state(lt, msg));
+            }
+            Telemetry::Measured(m) => {
+                let msg = ShellMeasured {
+                    t_s: t.t_s,
+                    theta_rad: m.theta_rad,
+                    phi_rad: m.phi_rad,
+                    w_a_m: m.w_a_m,
+                };
+                self.logger.send(Record::shell_measured(lt, msg));
+            }
+            Telemetry::None => {}
+        }
+    }
+
+    /// The tick's timing: statistics and `/loop/timing`.
+    fn timing(&mut self, t: &Tick) {
+        let work_ns = t.work_start.elapsed().as_nanos() as u64;
+        let lateness_ns = t.decision.lateness_ns(t.wake_ns);
+        self.stats.record(lateness_ns, work_ns);
+        let msg = LoopTiming {
+            tick: t.tick,
+            lateness_ns,
+            work_ns,
+            overruns: self.stats.overruns(),
+        };
+        self.logger.send(Record::loop_timing(t.log_time_ns, msg));
+    }
+}
