@@ -4,13 +4,13 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use clap::Args;
-use precess::config::{BackendKind, Config, Overrun};
+use precess::config::{BackendKind, Config};
 use precess::log::messages::EventKind;
 use precess::log::{EventDetail, LogOptions, LogWriter, McapTracingLayer, Record};
 use precess::runtime::control_loop::{
-    LoopExit, LoopReport, LoopSettings, Progress, StopSignal, run_loop,
+    LoopExit, LoopOptions, LoopReport, LoopSettings, Progress, StopSignal, run_loop,
 };
-use precess::runtime::{Clock, MonotonicClock, OverrunPolicy, RealtimeOptions, VirtualClock};
+use precess::runtime::{Clock, MonotonicClock, RealtimeOptions, VirtualClock};
 
 use super::{CliError, CliResult};
 
@@ -205,24 +205,14 @@ pub fn run(a: RunArgs) -> CliResult {
     let total_ticks = (cfg.duration_s() * f64::from(rate_hz)).round() as u64;
     let bar = spawn_progress(progress.clone(), total_ticks, f64::from(rate_hz));
 
-    let stop_at_tick = a.duration.map(|d| {
-        let ramp_out = (cfg.waveform.ramp_out_s * f64::from(rate_hz)).round() as u64;
-        ((d * f64::from(rate_hz)).round() as u64).saturating_sub(ramp_out)
-    });
-    let overrun = match cfg.r#loop.overrun {
-        Overrun::Skip => OverrunPolicy::Skip,
-        Overrun::CatchUp => OverrunPolicy::CatchUp,
-    };
-    let settings = LoopSettings {
-        rate_hz,
-        overrun,
-        stop_at_tick,
-        amplitude_v: cfg.waveform.amplitude_v,
-        blocking_log: a.virtual_time,
-        scene_every_ticks: (cfg.log.scene_hz > 0.0)
-            .then(|| ((f64::from(rate_hz) / cfg.log.scene_hz).round() as u64).max(1)),
-        radius_m: shell.radius_m,
-    };
+    let settings = LoopSettings::from_config(
+        &cfg,
+        &LoopOptions {
+            duration_s: a.duration,
+            virtual_time: a.virtual_time,
+            scene: true,
+        },
+    );
     let started = std::time::Instant::now();
     let log_sender = (!a.no_log).then_some(&sender);
     let result = if a.virtual_time {

@@ -42,11 +42,13 @@ use serde::{Deserialize, Serialize};
 use crate::actuation::seconds_to_ticks;
 use crate::backend::factory::{FactoryError, HardwareOptions, open_backend};
 use crate::backend::{BackendError, DacBackend, Telemetry};
-use crate::config::{BackendKind, Config, ConfigError, Fidelity, Overrun};
+use crate::config::{BackendKind, Config, ConfigError, Fidelity};
 use crate::log::{LogError, LogOptions, LogWriter, ShellState};
 use crate::model::{Cone, ModelError};
-use crate::runtime::control_loop::{LoopExit, LoopSettings, Progress, StopSignal, run_loop};
-use crate::runtime::{MonotonicClock, OverrunPolicy, RealtimeOptions, RuntimeError, VirtualClock};
+use crate::runtime::control_loop::{
+    LoopExit, LoopOptions, LoopSettings, Progress, StopSignal, run_loop,
+};
+use crate::runtime::{MonotonicClock, RealtimeOptions, RuntimeError, VirtualClock};
 
 /// Default bisection tolerance of the thresholds by simulation, volts.
 pub const DEFAULT_THRESHOLD_TOLERANCE_V: f64 = 0.5;
@@ -590,18 +592,12 @@ fn drive(
     if let Telemetry::Simulated(s) = probe.inner.telemetry() {
         probe.theta_first = Some(s.theta_unwrapped_rad);
     }
-    let settings = LoopSettings {
-        rate_hz: cfg.r#loop.rate_hz,
-        overrun: match cfg.r#loop.overrun {
-            Overrun::Skip => OverrunPolicy::Skip,
-            Overrun::CatchUp => OverrunPolicy::CatchUp,
-        },
-        stop_at_tick: None,
-        amplitude_v: cfg.waveform.amplitude_v,
-        blocking_log: clock == ClockKind::Virtual,
-        scene_every_ticks: None,
-        radius_m: cfg.shell.radius_m,
+    let options = LoopOptions {
+        duration_s: None,
+        virtual_time: clock == ClockKind::Virtual,
+        scene: false,
     };
+    let settings = LoopSettings::from_config(cfg, &options);
     let progress = Progress::new();
     let report = match clock {
         ClockKind::Virtual => run_loop(
