@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 
 mod identify;
+mod progress;
 mod run;
 mod scene;
 mod sweep;

@@ -12,7 +12,7 @@ use precess::runtime::control_loop::{
 };
 use precess::runtime::{Clock, MonotonicClock, RealtimeOptions, VirtualClock};
 
-use super::{CliError, CliResult};
+use super::{CliError, CliResult, progress};
 
 /// Arguments of `precess run`.
 #[derive(Args, Debug)]
@@ -76,58 +76,6 @@ fn spawn_signal_thread(stop: StopSignal) -> Result<(), CliError> {
         "second signal: 0 V now",
     )
     .map_err(|e| CliError::failure(format!("cannot install the signal handlers: {e}")))
-}
-
-fn spawn_progress(progress: Progress, total_ticks: u64, rate_hz: f64) -> indicatif::ProgressBar {
-    use std::io::IsTerminal;
-    let bar = indicatif::ProgressBar::new(total_ticks);
-    if !std::io::stderr().is_terminal() {
-        // No terminal (CI, a pipe): a plain line every 10 s instead of a bar.
-        let b = bar.clone();
-        std::thread::Builder::new()
-            .name("progress".into())
-            .spawn(move || {
-                let mut last = Instant::now();
-                while !b.is_finished() {
-                    std::thread::sleep(Duration::from_millis(200));
-                    if last.elapsed() >= Duration::from_secs(10) {
-                        last = Instant::now();
-                        let tick = progress.tick();
-                        eprintln!(
-                            "precess: t = {:.1} s of {:.1} s, θ = {:+.3} rad",
-                            tick as f64 / rate_hz,
-                            total_ticks as f64 / rate_hz,
-                            progress.theta()
-                        );
-                    }
-                }
-            })
-            .ok();
-        return bar;
-    }
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {percent:>3}% t={msg}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    let b = bar.clone();
-    std::thread::Builder::new()
-        .name("progress".into())
-        .spawn(move || {
-            while !b.is_finished() {
-                let tick = progress.tick();
-                b.set_position(tick);
-                b.set_message(format!(
-                    "{:.1} s  θ={:+.3} rad",
-                    tick as f64 / rate_hz,
-                    progress.theta()
-                ));
-                std::thread::sleep(Duration::from_millis(200));
-            }
-        })
-        .ok();
-    bar
 }
 
 /// Runs `precess run`.
@@ -203,7 +151,7 @@ pub fn run(a: RunArgs) -> CliResult {
     spawn_signal_thread(stop.clone())?;
     let progress = Progress::new();
     let total_ticks = (cfg.duration_s() * f64::from(rate_hz)).round() as u64;
-    let bar = spawn_progress(progress.clone(), total_ticks, f64::from(rate_hz));
+    let bar = progress::run_bar(progress.clone(), total_ticks, f64::from(rate_hz));
 
     let settings = LoopSettings::from_config(
         &cfg,
@@ -215,44 +163,39 @@ pub fn run(a: RunArgs) -> CliResult {
     );
     let started = std::time::Instant::now();
     let log_sender = (!a.no_log).then_some(&sender);
-    let result = if a.virtual_time {
-        let mut clock = VirtualClock::new();
-        run_loop(
-            &mut clock,
-            backend.as_mut(),
-            &mut actuator,
-            log_sender,
-            &settings,
-            &stop,
-            &progress,
-        )
+    let (mut virtual_clock, mut real_clock);
+    let clock: &mut dyn Clock = if a.virtual_time {
+        virtual_clock = VirtualClock::new();
+        &mut virtual_clock
     } else {
-        let mut clock = MonotonicClock::new().map_err(|e| CliError::failure(e.to_string()))?;
+        real_clock = MonotonicClock::new().map_err(|e| CliError::failure(e.to_string()))?;
         let opts = if a.no_realtime {
             RealtimeOptions::none()
         } else {
             RealtimeOptions::best_effort()
         };
         let rt = precess::runtime::apply(&opts);
-        let now = clock.now_ns();
+        let now = real_clock.now_ns();
         sender.send(Record::event(
-            clock.to_unix_epoch_ns(now),
+            real_clock.to_unix_epoch_ns(now),
             0.0,
             EventKind::Realtime,
             EventDetail::Text(rt.to_string()),
         ));
-        let r = run_loop(
-            &mut clock,
-            backend.as_mut(),
-            &mut actuator,
-            Some(&sender),
-            &settings,
-            &stop,
-            &progress,
-        );
-        precess::runtime::release_cpu_dma_latency();
-        r
+        &mut real_clock
     };
+    let result = run_loop(
+        clock,
+        backend.as_mut(),
+        &mut actuator,
+        log_sender,
+        &settings,
+        &stop,
+        &progress,
+    );
+    if !a.virtual_time {
+        precess::runtime::release_cpu_dma_latency();
+    }
     bar.finish_and_clear();
     let report = result.map_err(|e| CliError::failure(e.to_string()))?;
     let stats = writer

@@ -10,6 +10,7 @@ use precess::experiment::sweep::{
 };
 use precess::runtime::control_loop::StopSignal;
 
+use super::progress::{self, SweepBars};
 use super::{CliError, CliResult};
 
 /// Arguments of `precess sweep`.
@@ -85,7 +86,8 @@ pub fn run(a: SweepArgs) -> CliResult {
     let stop = StopSignal::new();
     spawn_signal_thread(stop.clone())?;
     let started = std::time::Instant::now();
-    let outcome = run_sweep(&cfg, &opts, &stop).map_err(to_cli)?;
+    let bars = SweepBars::new(progress::stderr_is_terminal());
+    let outcome = run_sweep(&cfg, &opts, &stop, &bars).map_err(to_cli)?;
     let written = report::write_report(&a.out, &cfg, &outcome).map_err(to_cli)?;
     eprintln!(
         "sweep: {} runs ({} done now, {} already finished) in {:.2} s wall; report {}",
