@@ -1,11 +1,12 @@
 //! `precess identify` and `precess scene` through the binary: JSON shapes, the config round
 //! trip (identify → config → prediction) and bad input (exit 2 naming the flag).
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
+
+use std::process::Output;
 
 fn precess(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_precess"))
+    common::process::precess()
         .args(args)
         .output()
         .expect("runs")
@@ -13,13 +14,6 @@ fn precess(args: &[&str]) -> Output {
 
 fn paper_toml() -> String {
     format!("{}/config/paper.toml", env!("CARGO_MANIFEST_DIR"))
-}
-
-fn temp(name: &str) -> PathBuf {
-    std::env::temp_dir().join(format!(
-        "precess-cli-identify-{}-{name}",
-        std::process::id()
-    ))
 }
 
 fn json(out: &Output) -> serde_json::Value {
@@ -100,9 +94,10 @@ fn alpha_json_reproduces_table1() {
 
 #[test]
 fn identify_writes_a_config_the_other_commands_accept() {
-    let c1 = temp("curv.toml");
-    let c2 = temp("alpha.toml");
-    let dir = temp("scene");
+    let tmp = common::scratch("identify_writes");
+    let c1 = tmp.join("curv.toml");
+    let c2 = tmp.join("alpha.toml");
+    let dir = tmp.join("scene");
     // Equal displacements: the square-symmetric model must predict exactly that w at A.
     let w = "0.032";
     json(&precess(&[

@@ -2,13 +2,15 @@
 //! against `hil-sim --pty`, in real time. Each test takes a few seconds; they run one at a
 //! time (2 shared cores, real-time loops).
 
-#[path = "common/hil.rs"]
-mod hil;
+mod common;
 
 use std::io::{Read, Write};
 use std::time::{Duration, Instant};
 
-use hil::{HilSim, controller, open_raw, read_mcap, scratch, serial_guard, wait_with_timeout};
+use common::hil::{HilSim, controller, open_raw, serial_guard};
+use common::logs::read_mcap;
+use common::process::wait_with_timeout;
+use common::scratch;
 use precess::backend::serial_frame::{LinkState, SerialFrame, SerialMessage};
 use serde_json::Value;
 

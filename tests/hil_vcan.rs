@@ -4,6 +4,8 @@
 //! a small VM (`ip link add dev vcan0 type vcan; ip link set up vcan0`).
 #![cfg(feature = "vcan-tests")]
 
+mod common;
+
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -27,11 +29,6 @@ fn cal() -> precess::backend::calibration::Calibration {
         dac_max_v: 10.0,
     })
     .unwrap()
-}
-
-fn guard() -> std::sync::MutexGuard<'static, ()> {
-    static M: Mutex<()> = Mutex::new(());
-    M.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// The module on its own socket, recording what it did.
@@ -113,7 +110,7 @@ fn settings(node: NodeId) -> CanSettings {
 
 #[test]
 fn vcan_startup_pdos_feedback_and_heartbeat_loss() {
-    let _g = guard();
+    let _g = common::hil::serial_guard();
     let node = NodeId::new(5).unwrap();
     let module = Module::start(node);
     std::thread::sleep(Duration::from_millis(50));
@@ -204,7 +201,7 @@ fn vcan_startup_pdos_feedback_and_heartbeat_loss() {
 
 #[test]
 fn vcan_no_module_is_a_timeout() {
-    let _g = guard();
+    let _g = common::hil::serial_guard();
     let node = NodeId::new(9).unwrap();
     let t0 = Instant::now();
     let e = can_backend::open(&settings(node))

@@ -1,19 +1,20 @@
 //! MCAP round trips through the public `precess::log` API: what the writer writes, the mcap
-//! crate (streaming and indexed readers) and `summarize` read back; truncated files from
-//! killed runs; a full queue counted in the file.
+//! crate (streaming and indexed readers), `precess::log::read` and `summarize` read back;
+//! truncated files from killed runs; a full queue counted in the file.
 
-#[path = "common/log_fixtures.rs"]
-mod log_fixtures;
+mod common;
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 use std::time::Duration;
 
-use log_fixtures::*;
+use common::log_fixtures::*;
+use common::scratch;
+use precess::log::read::{self, Entry};
 use precess::log::{
     ActuationCommand, DacWrite, Event, EventKind, EventRecord, LogError, LogLine, LogOptions,
-    LogWriter, LoopTiming, McapTracingLayer, Record, SceneUpdate, ShellMeasured, ShellState,
-    summarize, topics,
+    LogWriter, LoopTiming, McapTracingLayer, ReadStatus, Record, SceneUpdate, ShellMeasured,
+    ShellState, Stamped, TopicMessage, summarize, topics,
 };
 use serde::de::DeserializeOwned;
 
@@ -67,10 +68,30 @@ fn decode_all<T: DeserializeOwned>(msgs: &[mcap::Message<'static>]) -> Vec<T> {
         .collect()
 }
 
+/// Every message of `T`'s topic through `precess::log::read`, from a finished file.
+fn read_typed<T: TopicMessage + DeserializeOwned>(path: &Path) -> Vec<Stamped<T>> {
+    let mut topic = read::topic::<T>(path).unwrap();
+    let out = topic.by_ref().map(Result::unwrap).collect();
+    topic.require_complete().unwrap();
+    out
+}
+
+/// The messages of [`read_typed`] with their log times checked against the fixtures'.
+fn typed_messages<T: TopicMessage + DeserializeOwned>(path: &Path) -> Vec<T> {
+    read_typed::<T>(path)
+        .into_iter()
+        .enumerate()
+        .map(|(i, s)| {
+            assert_eq!(s.log_time_ns, log_time(i as u64), "{} #{i}", T::TOPIC);
+            s.message
+        })
+        .collect()
+}
+
 #[test]
 fn every_topic_round_trips_through_streaming_and_indexed_readers() {
     const N: u64 = 500;
-    let dir = scratch_dir("roundtrip");
+    let dir = scratch("roundtrip");
     // A nested directory that does not exist yet: create() makes it.
     let path = dir.join("nested/run.mcap");
     let (stats, bytes) = write_run(&path, N, 16 * 1024);
@@ -161,6 +182,39 @@ fn every_topic_round_trips_through_streaming_and_indexed_readers() {
     assert_eq!(
         decode_all::<SceneUpdate>(&by_topic[topics::SHELL_SCENE]),
         ids.iter().map(|&i| scene(i)).collect::<Vec<_>>()
+    );
+    // The typed reader of `precess::log::read` gives the same messages, at the same times.
+    assert_eq!(
+        typed_messages::<ActuationCommand>(&path),
+        decode_all::<ActuationCommand>(&by_topic[topics::ACTUATION_COMMAND])
+    );
+    assert_eq!(
+        typed_messages::<DacWrite>(&path),
+        decode_all::<DacWrite>(&by_topic[topics::DAC_WRITE])
+    );
+    assert_eq!(
+        typed_messages::<ShellState>(&path),
+        decode_all::<ShellState>(&by_topic[topics::SHELL_STATE])
+    );
+    assert_eq!(
+        typed_messages::<ShellMeasured>(&path),
+        decode_all::<ShellMeasured>(&by_topic[topics::SHELL_MEASURED])
+    );
+    assert_eq!(
+        typed_messages::<LoopTiming>(&path),
+        decode_all::<LoopTiming>(&by_topic[topics::LOOP_TIMING])
+    );
+    assert_eq!(
+        typed_messages::<LogLine>(&path),
+        decode_all::<LogLine>(&by_topic[topics::LOG])
+    );
+    assert_eq!(
+        typed_messages::<SceneUpdate>(&path),
+        decode_all::<SceneUpdate>(&by_topic[topics::SHELL_SCENE])
+    );
+    assert_eq!(
+        typed_messages::<Event>(&path),
+        decode_all::<Event>(&by_topic[topics::EVENTS])
     );
     let events = decode_all::<Event>(&by_topic[topics::EVENTS]);
     for (ev, &i) in events.iter().zip(&ids) {
@@ -288,7 +342,7 @@ fn send_ticks(tx: &precess::log::LogSender, range: std::ops::Range<u64>) {
 
 #[test]
 fn copy_of_an_open_log_is_summarised_up_to_the_last_flush() {
-    let dir = scratch_dir("killed");
+    let dir = scratch("killed");
     let path = dir.join("run.mcap");
     let options = LogOptions {
         // Only explicit flushes during the test; small chunks so a partial chunk is on disk.
@@ -338,6 +392,14 @@ fn copy_of_an_open_log_is_summarised_up_to_the_last_flush() {
     }
     assert_eq!(ok, 7 * 300);
     assert!(failed, "an unfinished file ends in an error");
+    // `precess::log::read` too, and says so.
+    let mut timings = read::topic::<LoopTiming>(&flushed).unwrap();
+    assert_eq!(timings.by_ref().map(Result::unwrap).count(), 300);
+    assert!(matches!(timings.status(), ReadStatus::Truncated { .. }));
+    assert!(matches!(
+        timings.require_complete(),
+        Err(LogError::Truncated { .. })
+    ));
 
     let s = summarize(&flushed).unwrap();
     assert!(s.truncated);
@@ -363,7 +425,7 @@ fn copy_of_an_open_log_is_summarised_up_to_the_last_flush() {
 
 #[test]
 fn truncated_at_any_byte_recovers_exactly_the_complete_chunks() {
-    let dir = scratch_dir("cut");
+    let dir = scratch("cut");
     let path = dir.join("run.mcap");
     let (_, bytes) = write_run(&path, 400, 8 * 1024);
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
@@ -419,7 +481,7 @@ fn truncated_at_any_byte_recovers_exactly_the_complete_chunks() {
 
 #[test]
 fn a_full_queue_is_counted_in_the_file() {
-    let dir = scratch_dir("dropped");
+    let dir = scratch("dropped");
     let path = dir.join("run.mcap");
     let options = LogOptions {
         queue_capacity: 4,
@@ -444,21 +506,24 @@ fn a_full_queue_is_counted_in_the_file() {
     let stats = writer.finish().unwrap();
     assert_eq!(stats.records_dropped, dropped);
 
-    let bytes = std::fs::read(&path).unwrap();
     let mut timings = 0;
     let mut dropped_events = Vec::new();
-    for m in mcap::MessageStream::new(&bytes).unwrap() {
-        let m = m.unwrap();
+    let mut reader = read::open(&path).unwrap();
+    while let Some(entry) = reader.next_entry() {
+        let Entry::Message(m) = entry.unwrap() else {
+            continue;
+        };
         match m.channel.topic.as_str() {
             topics::LOOP_TIMING => timings += 1,
             topics::EVENTS => {
-                let ev: Event = serde_json::from_slice(&m.data).unwrap();
+                let ev: Event = m.decode().unwrap();
                 assert_eq!(ev.kind, EventKind::DroppedRecords);
                 dropped_events.push(ev);
             }
             t => panic!("unexpected topic {t}"),
         }
     }
+    reader.require_complete().unwrap();
     assert_eq!(timings, accepted);
     let last = dropped_events.last().expect("a dropped_records event");
     assert_eq!(last.detail, format!("n={dropped}"));
@@ -476,7 +541,7 @@ fn a_full_queue_is_counted_in_the_file() {
 
 #[test]
 fn blocking_send_loses_nothing_through_a_tiny_queue() {
-    let dir = scratch_dir("blocking");
+    let dir = scratch("blocking");
     let path = dir.join("run.mcap");
     let options = LogOptions {
         queue_capacity: 8,
@@ -509,7 +574,7 @@ fn blocking_send_loses_nothing_through_a_tiny_queue() {
 #[test]
 fn tracing_events_at_info_and_above_go_to_the_log_topic() {
     use tracing_subscriber::layer::SubscriberExt;
-    let dir = scratch_dir("tracing");
+    let dir = scratch("tracing");
     let path = dir.join("run.mcap");
     let (writer, tx) = LogWriter::create(&path, LogOptions::default()).unwrap();
     let layer = McapTracingLayer::new(tx.clone()).with_clock(|| (7_000, 0.007));
@@ -521,12 +586,9 @@ fn tracing_events_at_info_and_above_go_to_the_log_topic() {
         tracing::error!("backend lost");
     });
     writer.finish().unwrap();
-    let bytes = std::fs::read(&path).unwrap();
-    let lines: Vec<(u64, LogLine)> = mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .map(Result::unwrap)
-        .filter(|m| m.channel.topic == topics::LOG)
-        .map(|m| (m.log_time, serde_json::from_slice(&m.data).unwrap()))
+    let lines: Vec<(u64, LogLine)> = read_typed::<LogLine>(&path)
+        .into_iter()
+        .map(|s| (s.log_time_ns, s.message))
         .collect();
     assert_eq!(lines.len(), 3, "{lines:?}");
     assert!(lines.iter().all(|(t, l)| *t == 7_000 && l.t_s == 0.007));
@@ -540,7 +602,7 @@ fn tracing_events_at_info_and_above_go_to_the_log_topic() {
 
 #[test]
 fn dropping_the_writer_still_finishes_the_file() {
-    let dir = scratch_dir("drop");
+    let dir = scratch("drop");
     let path = dir.join("run.mcap");
     {
         let (_writer, tx) = LogWriter::create(&path, LogOptions::default()).unwrap();
@@ -563,7 +625,7 @@ fn dropping_the_writer_still_finishes_the_file() {
 
 #[test]
 fn scene_records_are_ignored_unless_enabled() {
-    let dir = scratch_dir("scene_off");
+    let dir = scratch("scene_off");
     let path = dir.join("run.mcap");
     let (writer, tx) = LogWriter::create(&path, LogOptions::default()).unwrap();
     assert!(tx.send(Record::scene(0, scene(0))));
@@ -577,7 +639,7 @@ fn scene_records_are_ignored_unless_enabled() {
 
 #[test]
 fn creation_errors_name_the_file() {
-    let dir = scratch_dir("create_err");
+    let dir = scratch("create_err");
     let blocker = dir.join("a_file");
     std::fs::write(&blocker, b"x").unwrap();
     let path = blocker.join("run.mcap");
@@ -600,7 +662,7 @@ fn creation_errors_name_the_file() {
 #[test]
 #[ignore]
 fn writer_throughput() {
-    let dir = scratch_dir("throughput");
+    let dir = scratch("throughput");
     let path = dir.join("run.mcap");
     let (writer, tx) = LogWriter::create(&path, LogOptions::default()).unwrap();
     let ticks = 100_000u64;

@@ -3,6 +3,8 @@
 //! length — including ticks with snap-throughs, clamps and log records — so every
 //! allocation is set-up or tear-down.
 
+mod common;
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -61,8 +63,7 @@ fn allocations_for(plateau_s: f64, fidelity: SimFidelity) -> (u64, u64) {
         rate_hz,
         0.0,
     );
-    let dir =
-        std::env::temp_dir().join(format!("precess-alloc-{}-{plateau_s}", std::process::id()));
+    let dir = common::scratch(&format!("alloc-{plateau_s}"));
     let (writer, sender) = LogWriter::create(&dir.join("run.mcap"), LogOptions::default()).unwrap();
     let settings = LoopSettings {
         rate_hz: 1000,

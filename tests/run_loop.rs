@@ -1,7 +1,11 @@
 //! The control loop in virtual time: 1e7 ticks without phase drift, bit-identical runs,
 //! the soft stop on a signal, and the fault path of a failing backend.
 
+mod common;
+
 use std::f64::consts::PI;
+
+use common::mock::Recorder;
 
 use precess::actuation::{Actuator, Cardioid, Envelope, Limits, SafetyChain};
 use precess::backend::sim::{SimBackend, SimFidelity};
@@ -27,37 +31,6 @@ fn actuator(amplitude_v: f64, rate: f64, ramp_s: f64, plateau_s: f64) -> Actuato
         envelope,
         SafetyChain::new(Limits::default(), 1000.0).unwrap(),
     )
-}
-
-/// Records every write.
-#[derive(Default)]
-struct Recorder {
-    writes: Vec<(u64, [f64; 3])>,
-    fail_at: Option<(u64, ErrorKind)>,
-    safe_states: u32,
-}
-
-impl DacBackend for Recorder {
-    fn name(&self) -> &'static str {
-        "recorder"
-    }
-    fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
-        if let Some((t, kind)) = self.fail_at
-            && tick >= t
-        {
-            return Err(BackendError::new(kind, "recorder", "injected"));
-        }
-        if self.writes.len() < 4_000_000 {
-            self.writes.push((tick, volts));
-        } else {
-            self.writes[3_999_999] = (tick, volts);
-        }
-        Ok(())
-    }
-    fn safe_state(&mut self) -> Result<(), BackendError> {
-        self.safe_states += 1;
-        Ok(())
-    }
 }
 
 /// 1e7 ticks: the last plateau tick's voltages equal the cardioid at the exact phase

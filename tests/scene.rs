@@ -1,7 +1,8 @@
 //! The lab scenes on the paper's prototype: the numbers they show and the files they write.
 
+mod common;
+
 use std::f64::consts::{PI, TAU};
-use std::path::PathBuf;
 
 use precess::experiment::scene::{
     BendingTestOptions, PrecessionOptions, SceneOutput, SceneSetup, SnapThroughOptions,
@@ -18,12 +19,6 @@ fn paper() -> SceneSetup {
         loop_rate_hz: 1000.0,
         damping_ratio: 0.05,
     }
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("precess-scene-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
 }
 
 /// Start tags minus end tags, with a stack: the SVG is balanced XML-ish.
@@ -55,7 +50,7 @@ fn assert_balanced(svg: &str) {
 }
 
 fn check_files(scene: &dyn SceneOutput, keys: &[&str]) {
-    let dir = temp_dir(scene.name());
+    let dir = common::scratch(scene.name());
     let paths = write_scene(&dir, scene).unwrap();
     assert_balanced(&std::fs::read_to_string(&paths.svg).unwrap());
     let csv = std::fs::read_to_string(&paths.csv).unwrap();

@@ -2,28 +2,19 @@
 //! (summary.json, thresholds against `uc threshold`, SVG figures, finished MCAPs), a rerun
 //! that skips finished runs, a run redone after an "interruption", and bad input (exit 2).
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::time::{Instant, SystemTime};
+
+use common::process::precess;
+use common::{repo, scratch};
 
 use std::f64::consts::TAU;
 
-const BIN: &str = env!("CARGO_BIN_EXE_precess");
-
 /// Bisection tolerance of the test sweep, volts.
 const TOL_V: f64 = 2.0;
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("precess-sweep-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn repo(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
-}
 
 /// Two fast rates, one cycle, 200 Hz, short ramps, coarse thresholds.
 fn short_config(dir: &Path) -> PathBuf {
@@ -51,7 +42,7 @@ rate_hz = 200
 }
 
 fn sweep(config: &Path, out: &Path) -> std::process::Output {
-    Command::new(BIN)
+    precess()
         .args(["sweep"])
         .arg(config)
         .arg("--out")
@@ -102,7 +93,7 @@ fn check_svg(path: &Path) {
 
 #[test]
 fn short_sweep_summary_figures_thresholds_and_resume() {
-    let dir = tmp("short");
+    let dir = scratch("short");
     let config = short_config(&dir);
     let out = dir.join("out");
     let started = Instant::now();
@@ -146,7 +137,7 @@ fn short_sweep_summary_figures_thresholds_and_resume() {
     // Thresholds by simulation against `uc threshold` on the same shell.
     let th = &summary["thresholds"];
     assert_eq!(th["source"], "simulation");
-    let model = Command::new(BIN)
+    let model = precess()
         .args(["uc", "threshold"])
         .arg(&config)
         .args(["--json", "--steps", "8192", "--tolerance-v", "0.001"])
@@ -236,9 +227,9 @@ fn short_sweep_summary_figures_thresholds_and_resume() {
 
 #[test]
 fn bad_input_exits_2_naming_it() {
-    let dir = tmp("bad");
+    let dir = scratch("bad");
     // A run config without [sweep].
-    let o = Command::new(BIN)
+    let o = precess()
         .args(["sweep"])
         .arg(repo("config/sim.toml"))
         .arg("--out")
@@ -262,7 +253,7 @@ fn bad_input_exits_2_naming_it() {
         ),
     )
     .unwrap();
-    let o = Command::new(BIN)
+    let o = precess()
         .args(["sweep"])
         .arg(&bad)
         .arg("--out")
@@ -278,7 +269,7 @@ fn bad_input_exits_2_naming_it() {
     );
     // A bad tolerance and --jobs 0 too.
     for args in [vec!["--threshold-tolerance-v", "0"], vec!["--jobs", "0"]] {
-        let o = Command::new(BIN)
+        let o = precess()
             .args(["sweep"])
             .arg(repo("config/sweep-rates.toml"))
             .arg("--out")
@@ -299,7 +290,7 @@ fn bad_input_exits_2_naming_it() {
 
 #[test]
 fn realtime_runs_on_the_real_clock_and_refuses_missing_hardware() {
-    let dir = tmp("rt");
+    let dir = scratch("rt");
     let config = dir.join("rt.toml");
     std::fs::write(
         &config,
@@ -312,7 +303,7 @@ fn realtime_runs_on_the_real_clock_and_refuses_missing_hardware() {
     .unwrap();
     let out = dir.join("out");
     let started = Instant::now();
-    let o = Command::new(BIN)
+    let o = precess()
         .args(["sweep"])
         .arg(&config)
         .arg("--out")
@@ -337,7 +328,7 @@ fn realtime_runs_on_the_real_clock_and_refuses_missing_hardware() {
            [backend.calibration]\ngain_v_per_v = [150.0, 150.0, 150.0]\ndac_bits = 16\n\
            dac_min_v = -10.0\ndac_max_v = 10.0\n";
     std::fs::write(&hw, text).unwrap();
-    let o = Command::new(BIN)
+    let o = precess()
         .args(["sweep"])
         .arg(&hw)
         .arg("--out")

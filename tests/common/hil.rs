@@ -1,5 +1,5 @@
 //! Helpers of the hardware-in-the-loop tests: the `hil-sim` binary, a running `hil-sim` with
-//! its stdout lines, MCAP reading.
+//! its stdout lines, the controller against it, a raw peer on the pseudo-terminal.
 //!
 //! Locating `hil-sim`: cargo exposes `CARGO_BIN_EXE_<name>` only for binaries of the package
 //! under test, and `hil-sim` is another workspace member. So the first test that needs it
@@ -8,9 +8,6 @@
 //! lock before it runs tests) and takes the path from the `executable` field. The same
 //! target directory and environment as the running `cargo test` are used.
 
-#![allow(dead_code)]
-
-use std::collections::HashMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -52,16 +49,6 @@ pub fn hil_sim_bin() -> PathBuf {
             .expect("cargo reported no hil-sim executable")
     })
     .clone()
-}
-
-/// A fresh scratch directory.
-pub fn scratch(test: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
-        .join("hil_tests")
-        .join(format!("{test}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 /// A running `hil-sim --pty` and its stdout lines.
@@ -146,14 +133,8 @@ impl HilSim {
         unsafe {
             libc::kill(self.child.id() as i32, libc::SIGTERM);
         }
-        let end = Instant::now() + Duration::from_secs(10);
-        loop {
-            if let Some(s) = self.child.try_wait().unwrap() {
-                return s;
-            }
-            assert!(Instant::now() < end, "hil-sim did not stop on SIGTERM");
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        super::process::wait_with_timeout(&mut self.child, Duration::from_secs(10))
+            .expect("hil-sim did not stop on SIGTERM")
     }
 }
 
@@ -166,7 +147,7 @@ impl Drop for HilSim {
 
 /// `precess run CONFIG --port P --arm --no-realtime --duration D --log LOG`.
 pub fn controller(config: &str, port: &str, duration_s: f64, log: &Path) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_precess"));
+    let mut c = super::process::precess();
     c.args([
         "run",
         config,
@@ -178,37 +159,8 @@ pub fn controller(config: &str, port: &str, duration_s: f64, log: &Path) -> Comm
     ])
     .arg(duration_s.to_string())
     .arg("--log")
-    .arg(log)
-    .current_dir(env!("CARGO_MANIFEST_DIR"));
+    .arg(log);
     c
-}
-
-/// Waits for a child with a timeout (kills it on timeout).
-pub fn wait_with_timeout(child: &mut Child, timeout: Duration) -> Option<std::process::ExitStatus> {
-    let end = Instant::now() + timeout;
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return Some(s);
-        }
-        if Instant::now() > end {
-            let _ = child.kill();
-            let _ = child.wait();
-            return None;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-/// Every message of an MCAP file (streaming reader: also a killed run's), by topic, as JSON.
-pub fn read_mcap(path: &Path) -> HashMap<String, Vec<serde_json::Value>> {
-    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
-    let mut out: HashMap<String, Vec<serde_json::Value>> = HashMap::new();
-    for m in mcap::MessageStream::new(&bytes).unwrap() {
-        let Ok(m) = m else { break };
-        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-        out.entry(m.channel.topic.clone()).or_default().push(v);
-    }
-    out
 }
 
 /// Opens the pseudo-terminal slave like a misbehaving peer would (raw, no controlling tty).

@@ -1,24 +1,9 @@
-//! Shared fixtures for the MCAP log tests: deterministic records of every kind and a
-//! scratch directory under the target dir.
-
-#![allow(dead_code)]
-
-use std::path::PathBuf;
+//! Shared fixtures for the MCAP log tests: deterministic records of every kind.
 
 use precess::log::{
     ActuationCommand, BackendName, DacWrite, EventDetail, EventKind, FaultReason, LogLine,
     LoopTiming, Record, SceneUpdate, ShellMeasured, ShellState, WriteResult,
 };
-
-/// A fresh, empty scratch directory for one test.
-pub fn scratch_dir(test: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
-        .join("log_tests")
-        .join(format!("{test}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// Log time of tick `i` at 1 kHz, in ns since start (virtual-time convention).
 pub fn log_time(i: u64) -> u64 {

@@ -1,8 +1,6 @@
 //! Independent reference computations for the model tests, written from the paper's
 //! equations (eq:ccoorho, eq:defsemiaxes, eq:kmtheta) without using `precess::model`.
 
-#![allow(dead_code)]
-
 use std::f64::consts::TAU;
 
 /// Cone coordinates κ̄ of a Voigt curvature, eq:ccoorho, written out.
