@@ -13,15 +13,11 @@ fn precess(args: &[&str]) -> Output {
 }
 
 fn paper_toml() -> String {
-    format!("{}/config/paper.toml", env!("CARGO_MANIFEST_DIR"))
+    common::repo("config/paper.toml").display().to_string()
 }
 
 fn json(out: &Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::process::assert_success(out);
     serde_json::from_slice(&out.stdout).expect("JSON on stdout")
 }
 

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use common::hil::{HilSim, controller, open_raw, serial_guard};
 use common::logs::read_mcap;
-use common::process::wait_with_timeout;
+use common::process::{assert_success, wait_with_timeout};
 use common::scratch;
 use precess::backend::serial_frame::{LinkState, SerialFrame, SerialMessage};
 use serde_json::Value;
@@ -43,11 +43,7 @@ fn end_to_end((protocol, config): (&str, &str)) {
     let out = controller(config, &sim.port, 2.0, &ctl_log)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "controller failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("quantisation step"), "{stderr}");
     // Let the last frames arrive, then stop hil-sim so that it finishes its log.
@@ -132,13 +128,7 @@ fn killed_controller((protocol, config): (&str, &str), reason: &str) {
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    let t0 = Instant::now();
-    assert!(
-        sim.wait_for(t0, Duration::from_secs(10), |l| l == "session active")
-            .is_some(),
-        "no session: {:?}",
-        sim.seen
-    );
+    sim.wait_for_session(Instant::now());
     std::thread::sleep(Duration::from_millis(800));
     ctl.kill().unwrap(); // SIGKILL: no tear-down, the heartbeat just stops
     let t_kill = Instant::now();
@@ -205,11 +195,7 @@ fn garbage((protocol, config): (&str, &str), junk: &[&[u8]], min_bad: u64) {
     let out = controller(config, &sim.port, 1.0, &dir.join("ctl.mcap"))
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     assert!(sim.stop().success());
 }
 
@@ -274,11 +260,7 @@ fn port_vanishes((protocol, config): (&str, &str)) {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let t0 = Instant::now();
-    assert!(
-        sim.wait_for(t0, Duration::from_secs(10), |l| l == "session active")
-            .is_some()
-    );
+    sim.wait_for_session(Instant::now());
     std::thread::sleep(Duration::from_millis(500));
     sim.child.kill().unwrap(); // the pseudo-terminal master vanishes
     let status = wait_with_timeout(&mut ctl, Duration::from_secs(5))

@@ -4,34 +4,49 @@
 
 mod common;
 
-use std::process::Stdio;
+use std::path::Path;
+use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
 use common::logs::read_mcap;
-use common::process::{precess, wait_or_fail};
+use common::process::{assert_success, precess, wait_or_fail};
 use common::{repo, scratch};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
+use precess::log::LoopTiming;
+use precess::log::read::{self, ReadStatus};
+
+/// `precess run CONFIG --virtual-time ARGS --log LOG`, which must succeed.
+fn run_virtual(config: &str, args: &[&str], log: &Path) {
+    let out = precess()
+        .arg("run")
+        .arg(repo(config))
+        .arg("--virtual-time")
+        .args(args)
+        .arg("--log")
+        .arg(log)
+        .output()
+        .unwrap();
+    assert_success(&out);
+}
+
+/// `precess run config/sim.toml --log LOG` on the real clock, started.
+fn spawn_real_time(log: &Path, stderr: Stdio) -> Child {
+    precess()
+        .arg("run")
+        .arg(repo("config/sim.toml"))
+        .arg("--log")
+        .arg(log)
+        .stderr(stderr)
+        .spawn()
+        .unwrap()
+}
 
 #[test]
 fn virtual_time_run_round_trip() {
     let d = scratch("virtual");
     let log = d.join("run.mcap");
-    let out = precess()
-        .args([
-            "run",
-            repo("config/sim.toml").to_str().unwrap(),
-            "--virtual-time",
-            "--log",
-            log.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_virtual("config/sim.toml", &[], &log);
     let msgs = read_mcap(&log);
     let ticks = msgs["/actuation/command"].len();
     assert_eq!(
@@ -69,17 +84,7 @@ fn virtual_time_run_round_trip() {
     assert!(summary.metadata_indexes.iter().any(|m| m.name == "config"));
     // Identical bytes of the physics in a second run (virtual time is deterministic).
     let log2 = d.join("run2.mcap");
-    let out = precess()
-        .args([
-            "run",
-            repo("config/sim.toml").to_str().unwrap(),
-            "--virtual-time",
-            "--log",
-            log2.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(out.status.success());
+    run_virtual("config/sim.toml", &[], &log2);
     assert_eq!(read_mcap(&log2)["/shell/state"], msgs["/shell/state"]);
 }
 
@@ -87,16 +92,7 @@ fn virtual_time_run_round_trip() {
 fn sigint_ramps_down_and_finishes_the_log() {
     let d = scratch("sigint");
     let log = d.join("run.mcap");
-    let mut child = precess()
-        .args([
-            "run",
-            repo("config/sim.toml").to_str().unwrap(),
-            "--log",
-            log.to_str().unwrap(),
-        ])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_real_time(&log, Stdio::piped());
     std::thread::sleep(Duration::from_millis(3000));
     kill(Pid::from_raw(child.id() as i32), Signal::SIGINT).unwrap();
     let t0 = Instant::now();
@@ -126,16 +122,7 @@ fn sigint_ramps_down_and_finishes_the_log() {
 fn second_signal_is_zero_volts_at_once() {
     let d = scratch("sigint2");
     let log = d.join("run.mcap");
-    let mut child = precess()
-        .args([
-            "run",
-            repo("config/sim.toml").to_str().unwrap(),
-            "--log",
-            log.to_str().unwrap(),
-        ])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_real_time(&log, Stdio::piped());
     std::thread::sleep(Duration::from_millis(2500));
     let pid = Pid::from_raw(child.id() as i32);
     kill(pid, Signal::SIGINT).unwrap();
@@ -160,16 +147,7 @@ fn second_signal_is_zero_volts_at_once() {
 fn sigkill_leaves_a_readable_file() {
     let d = scratch("sigkill");
     let log = d.join("run.mcap");
-    let mut child = precess()
-        .args([
-            "run",
-            repo("config/sim.toml").to_str().unwrap(),
-            "--log",
-            log.to_str().unwrap(),
-        ])
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_real_time(&log, Stdio::null());
     std::thread::sleep(Duration::from_millis(3500));
     child.kill().unwrap();
     child.wait().unwrap();
@@ -177,6 +155,11 @@ fn sigkill_leaves_a_readable_file() {
     assert!(s.truncated, "a killed run has no footer");
     // Flushed at least every second: more than a second of ticks is recovered.
     assert!(s.ticks >= 1000, "recovered only {} ticks", s.ticks);
+    // The typed reader recovers the same ticks, and says the file is truncated.
+    let mut timings = read::topic::<LoopTiming>(&log).unwrap();
+    let n = timings.by_ref().map(Result::unwrap).count() as u64;
+    assert_eq!(n, s.ticks);
+    assert!(matches!(timings.status(), ReadStatus::Truncated { .. }));
     // The CLI reads it too.
     let out = precess()
         .args(["log", "summary", log.to_str().unwrap()])
@@ -222,23 +205,7 @@ fn bad_config_exits_2_with_the_message() {
 fn scene_channel_is_opt_in() {
     let d = scratch("scene");
     let on = d.join("on.mcap");
-    let out = precess()
-        .args([
-            "run",
-            repo("tests/fixtures/run/scene.toml").to_str().unwrap(),
-            "--virtual-time",
-            "--duration",
-            "5",
-            "--log",
-            on.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_virtual("tests/fixtures/run/scene.toml", &["--duration", "5"], &on);
     let msgs = read_mcap(&on);
     let scenes = &msgs["/shell/scene"];
     assert_eq!(scenes.len(), 51, "10 Hz over 5 s, tick 0 included");
@@ -246,19 +213,7 @@ fn scene_channel_is_opt_in() {
     assert!(tri["points"].as_array().unwrap().len() > 100);
     assert_eq!(tri["indices"].as_array().unwrap().len() % 3, 0);
     let off = d.join("off.mcap");
-    let out = precess()
-        .args([
-            "run",
-            repo("config/sim.toml").to_str().unwrap(),
-            "--virtual-time",
-            "--duration",
-            "5",
-            "--log",
-            off.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(out.status.success());
+    run_virtual("config/sim.toml", &["--duration", "5"], &off);
     let bytes = std::fs::read(&off).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     assert!(

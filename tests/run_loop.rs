@@ -13,10 +13,28 @@ use precess::backend::{BackendError, DacBackend, ErrorKind};
 use precess::model::piezo::cardioid_volts;
 use precess::model::{ActuatorParams, ShellParams};
 use precess::runtime::VirtualClock;
-use precess::runtime::control_loop::{LoopExit, LoopSettings, Progress, StopSignal, run_loop};
+use precess::runtime::control_loop::{
+    LoopExit, LoopReport, LoopSettings, Progress, StopSignal, run_loop,
+};
 
-fn settings(amplitude_v: f64) -> LoopSettings {
-    LoopSettings::new(1000, amplitude_v)
+/// Runs the loop at 1 kHz on a virtual clock, no log, until it ends.
+fn run_virtual<B: DacBackend + ?Sized>(
+    backend: &mut B,
+    act: &mut Actuator,
+    stop: &StopSignal,
+) -> LoopReport {
+    let settings = LoopSettings::new(1000, act.waveform.amplitude_v);
+    let mut clock = VirtualClock::new();
+    run_loop(
+        &mut clock,
+        backend,
+        act,
+        None,
+        &settings,
+        stop,
+        &Progress::new(),
+    )
+    .unwrap()
 }
 
 fn actuator(amplitude_v: f64, rate: f64, ramp_s: f64, plateau_s: f64) -> Actuator {
@@ -41,17 +59,7 @@ fn ten_million_ticks_without_phase_drift() {
     let plateau_s = 10_000.0; // 1e7 ticks at 1 kHz
     let mut act = actuator(1500.0, rate, 0.0, plateau_s);
     let mut rec = Recorder::default();
-    let mut clock = VirtualClock::new();
-    let report = run_loop(
-        &mut clock,
-        &mut rec,
-        &mut act,
-        None,
-        &settings(1500.0),
-        &StopSignal::new(),
-        &Progress::new(),
-    )
-    .unwrap();
+    let report = run_virtual(&mut rec, &mut act, &StopSignal::new());
     assert!(matches!(report.exit, LoopExit::Completed));
     assert!(report.last_tick >= 10_000_000, "{}", report.last_tick);
     let one_tick_v = 1500.0 / 2.0 * rate / 1000.0;
@@ -89,7 +97,6 @@ fn virtual_time_runs_are_bit_identical() {
             0.0,
         );
         let mut thetas = Vec::new();
-        let mut clock = VirtualClock::new();
         // Drive through a wrapper that records the sim's θ after each write.
         struct Wrap<'a>(&'a mut SimBackend, &'a mut Vec<u64>);
         impl DacBackend for Wrap<'_> {
@@ -105,16 +112,11 @@ fn virtual_time_runs_are_bit_identical() {
                 self.0.safe_state()
             }
         }
-        let r = run_loop(
-            &mut clock,
+        let r = run_virtual(
             &mut Wrap(&mut sim, &mut thetas),
             &mut act,
-            None,
-            &settings(1000.0),
             &StopSignal::new(),
-            &Progress::new(),
-        )
-        .unwrap();
+        );
         (thetas, r.snaps)
     };
     let (a, _) = run();
@@ -132,16 +134,7 @@ fn signals_soft_stop_then_immediate_zero() {
     stop.raise();
     let mut act = actuator(1500.0, PI / 30.0, 0.2, 5.0);
     let mut rec = Recorder::default();
-    let r = run_loop(
-        &mut VirtualClock::new(),
-        &mut rec,
-        &mut act,
-        None,
-        &settings(1500.0),
-        &stop,
-        &Progress::new(),
-    )
-    .unwrap();
+    let r = run_virtual(&mut rec, &mut act, &stop);
     assert!(
         matches!(r.exit, LoopExit::Stopped { signals: 1 }),
         "{:?}",
@@ -156,16 +149,7 @@ fn signals_soft_stop_then_immediate_zero() {
     stop.raise();
     let mut act = actuator(1500.0, PI / 30.0, 0.2, 5.0);
     let mut rec = Recorder::default();
-    let r = run_loop(
-        &mut VirtualClock::new(),
-        &mut rec,
-        &mut act,
-        None,
-        &settings(1500.0),
-        &stop,
-        &Progress::new(),
-    )
-    .unwrap();
+    let r = run_virtual(&mut rec, &mut act, &stop);
     assert!(matches!(r.exit, LoopExit::Stopped { signals: 2 }));
     assert_eq!(r.last_tick, 0);
     assert_eq!(rec.writes.last().unwrap().1, [0.0; 3]);
@@ -185,16 +169,7 @@ fn backend_fault_goes_to_safe_state() {
             fail_at: Some((300, kind)),
             ..Recorder::default()
         };
-        let r = run_loop(
-            &mut VirtualClock::new(),
-            &mut rec,
-            &mut act,
-            None,
-            &settings(1500.0),
-            &StopSignal::new(),
-            &Progress::new(),
-        )
-        .unwrap();
+        let r = run_virtual(&mut rec, &mut act, &StopSignal::new());
         match r.exit {
             LoopExit::Fault {
                 error,

@@ -6,9 +6,10 @@ mod common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::process::Output;
 use std::time::{Instant, SystemTime};
 
-use common::process::precess;
+use common::process::{assert_success, precess};
 use common::{repo, scratch};
 
 use std::f64::consts::TAU;
@@ -41,15 +42,25 @@ rate_hz = 200
     path
 }
 
-fn sweep(config: &Path, out: &Path) -> std::process::Output {
+/// `precess sweep CONFIG --out OUT ARGS`.
+fn sweep_with(config: &Path, out: &Path, args: &[&str]) -> Output {
     precess()
         .args(["sweep"])
         .arg(config)
         .arg("--out")
         .arg(out)
-        .args(["--threshold-tolerance-v", &TOL_V.to_string()])
+        .args(args)
         .output()
         .unwrap()
+}
+
+/// The test sweep at the test tolerance.
+fn sweep(config: &Path, out: &Path) -> Output {
+    sweep_with(
+        config,
+        out,
+        &["--threshold-tolerance-v", &TOL_V.to_string()],
+    )
 }
 
 fn mtimes(dir: &Path) -> BTreeMap<String, SystemTime> {
@@ -213,7 +224,7 @@ fn short_sweep_summary_figures_thresholds_and_resume() {
     std::fs::remove_file(out.join("runs").join(format!("{victim}.json"))).unwrap();
     std::fs::write(out.join("runs").join(format!("{victim}.json.tmp")), "{").unwrap();
     let o = sweep(&config, &out);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_success(&o);
     let after = mtimes(&out);
     for (k, t) in &before {
         if k.starts_with(victim) {
@@ -229,13 +240,7 @@ fn short_sweep_summary_figures_thresholds_and_resume() {
 fn bad_input_exits_2_naming_it() {
     let dir = scratch("bad");
     // A run config without [sweep].
-    let o = precess()
-        .args(["sweep"])
-        .arg(repo("config/sim.toml"))
-        .arg("--out")
-        .arg(dir.join("out"))
-        .output()
-        .unwrap();
+    let o = sweep_with(&repo("config/sim.toml"), &dir.join("out"), &[]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{stderr}");
     assert!(
@@ -253,13 +258,7 @@ fn bad_input_exits_2_naming_it() {
         ),
     )
     .unwrap();
-    let o = precess()
-        .args(["sweep"])
-        .arg(&bad)
-        .arg("--out")
-        .arg(dir.join("out"))
-        .output()
-        .unwrap();
+    let o = sweep_with(&bad, &dir.join("out"), &[]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{stderr}");
     // (the first sweep rate also fills `[waveform]`, which is checked first)
@@ -269,14 +268,7 @@ fn bad_input_exits_2_naming_it() {
     );
     // A bad tolerance and --jobs 0 too.
     for args in [vec!["--threshold-tolerance-v", "0"], vec!["--jobs", "0"]] {
-        let o = precess()
-            .args(["sweep"])
-            .arg(repo("config/sweep-rates.toml"))
-            .arg("--out")
-            .arg(dir.join("out2"))
-            .args(&args)
-            .output()
-            .unwrap();
+        let o = sweep_with(&repo("config/sweep-rates.toml"), &dir.join("out2"), &args);
         assert_eq!(
             o.status.code(),
             Some(2),
@@ -303,16 +295,9 @@ fn realtime_runs_on_the_real_clock_and_refuses_missing_hardware() {
     .unwrap();
     let out = dir.join("out");
     let started = Instant::now();
-    let o = precess()
-        .args(["sweep"])
-        .arg(&config)
-        .arg("--out")
-        .arg(&out)
-        .args(["--realtime", "--no-dynamic"])
-        .output()
-        .unwrap();
+    let o = sweep_with(&config, &out, &["--realtime", "--no-dynamic"]);
     let wall = started.elapsed().as_secs_f64();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_success(&o);
     // 1.2 s of actuation on the real clock.
     assert!(wall >= 1.2, "{wall} s: not real time");
     let summary: serde_json::Value =
@@ -328,14 +313,7 @@ fn realtime_runs_on_the_real_clock_and_refuses_missing_hardware() {
            [backend.calibration]\ngain_v_per_v = [150.0, 150.0, 150.0]\ndac_bits = 16\n\
            dac_min_v = -10.0\ndac_max_v = 10.0\n";
     std::fs::write(&hw, text).unwrap();
-    let o = precess()
-        .args(["sweep"])
-        .arg(&hw)
-        .arg("--out")
-        .arg(dir.join("out-hw"))
-        .args(["--realtime", "--no-dynamic"])
-        .output()
-        .unwrap();
+    let o = sweep_with(&hw, &dir.join("out-hw"), &["--realtime", "--no-dynamic"]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("backend"), "{stderr}");

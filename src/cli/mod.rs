@@ -43,6 +43,16 @@ impl CliError {
 /// Result of a command.
 pub type CliResult = Result<(), CliError>;
 
+/// SIGINT/SIGTERM → `stop`, saying `first` on the first signal (the soft stop) and that
+/// the second one means 0 V now.
+fn watch_signals(
+    stop: &precess::runtime::control_loop::StopSignal,
+    first: &'static str,
+) -> Result<(), CliError> {
+    precess::runtime::signals::watch(stop.clone(), first, "second signal: 0 V now")
+        .map_err(|e| CliError::failure(format!("cannot install the signal handlers: {e}")))
+}
+
 /// Real-time actuation controller for a piezo-actuated neutrally-stable shell.
 #[derive(Parser, Debug)]
 #[command(name = "precess", version, about, long_about = None)]

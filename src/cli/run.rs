@@ -12,7 +12,7 @@ use precess::runtime::control_loop::{
 };
 use precess::runtime::{Clock, MonotonicClock, RealtimeOptions, VirtualClock};
 
-use super::{CliError, CliResult, progress};
+use super::{CliError, CliResult, progress, watch_signals};
 
 /// Arguments of `precess run`.
 #[derive(Args, Debug)]
@@ -67,15 +67,6 @@ fn timestamp() -> String {
         rem % 3600 / 60,
         rem % 60
     )
-}
-
-fn spawn_signal_thread(stop: StopSignal) -> Result<(), CliError> {
-    precess::runtime::signals::watch(
-        stop,
-        "signal received: ramping down to 0 V (again: 0 V at once)",
-        "second signal: 0 V now",
-    )
-    .map_err(|e| CliError::failure(format!("cannot install the signal handlers: {e}")))
 }
 
 /// Runs `precess run`.
@@ -148,7 +139,10 @@ pub fn run(a: RunArgs) -> CliResult {
     install_tracing(sender.clone(), settings_epoch(a.virtual_time));
     tracing::info!(config = %config_name, log = %log_path.display(), virtual_time = a.virtual_time, "run starting");
     let stop = StopSignal::new();
-    spawn_signal_thread(stop.clone())?;
+    watch_signals(
+        &stop,
+        "signal received: ramping down to 0 V (again: 0 V at once)",
+    )?;
     let progress = Progress::new();
     let total_ticks = (cfg.duration_s() * f64::from(rate_hz)).round() as u64;
     let bar = progress::run_bar(progress.clone(), total_ticks, f64::from(rate_hz));

@@ -11,7 +11,7 @@ use precess::experiment::sweep::{
 use precess::runtime::control_loop::StopSignal;
 
 use super::progress::{self, SweepBars};
-use super::{CliError, CliResult};
+use super::{CliError, CliResult, watch_signals};
 
 /// Arguments of `precess sweep`.
 #[derive(Args, Debug)]
@@ -50,17 +50,6 @@ fn to_cli(e: SweepError) -> CliError {
     }
 }
 
-/// SIGINT/SIGTERM → `stop` (runs in progress ramp down to 0 V and finish their MCAP; no
-/// new run starts; a second signal: 0 V at once). As `precess run` does.
-fn spawn_signal_thread(stop: StopSignal) -> Result<(), CliError> {
-    precess::runtime::signals::watch(
-        stop,
-        "signal received: runs in progress ramp down to 0 V; finished runs are kept (again: 0 V at once)",
-        "second signal: 0 V now",
-    )
-    .map_err(|e| CliError::failure(format!("cannot install the signal handlers: {e}")))
-}
-
 /// Runs `precess sweep`.
 pub fn run(a: SweepArgs) -> CliResult {
     let cfg = Config::load(&a.config).map_err(|e| CliError::bad_input(e.to_string()))?;
@@ -84,7 +73,11 @@ pub fn run(a: SweepArgs) -> CliResult {
     opts.dynamic = !a.no_dynamic;
     opts.threshold_tolerance_v = a.threshold_tolerance_v;
     let stop = StopSignal::new();
-    spawn_signal_thread(stop.clone())?;
+    // Runs in progress ramp down to 0 V and finish their MCAP; no new run starts.
+    watch_signals(
+        &stop,
+        "signal received: runs in progress ramp down to 0 V; finished runs are kept (again: 0 V at once)",
+    )?;
     let started = std::time::Instant::now();
     let bars = SweepBars::new(progress::stderr_is_terminal());
     let outcome = run_sweep(&cfg, &opts, &stop, &bars).map_err(to_cli)?;

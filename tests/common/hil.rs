@@ -127,6 +127,17 @@ impl HilSim {
         }
     }
 
+    /// Waits (10 s at most) for the line `session active` after `since`: a controller is
+    /// being served. Fails the test otherwise.
+    pub fn wait_for_session(&mut self, since: Instant) {
+        assert!(
+            self.wait_for(since, Duration::from_secs(10), |l| l == "session active")
+                .is_some(),
+            "no session: {:?}",
+            self.seen
+        );
+    }
+
     /// SIGTERM, then the exit status.
     pub fn stop(mut self) -> std::process::ExitStatus {
         // SAFETY: signalling our own child.

@@ -1,7 +1,7 @@
 //! Processes: the `precess` binary of the package under test, and waiting for a child with a
 //! timeout.
 
-use std::process::{Child, Command, ExitStatus};
+use std::process::{Child, Command, ExitStatus, Output};
 use std::time::{Duration, Instant};
 
 /// `precess` (the binary under test), run from the repository root.
@@ -31,4 +31,14 @@ pub fn wait_with_timeout(child: &mut Child, timeout: Duration) -> Option<ExitSta
 pub fn wait_or_fail(child: &mut Child, timeout: Duration) -> ExitStatus {
     wait_with_timeout(child, timeout)
         .unwrap_or_else(|| panic!("process did not exit within {timeout:?}"))
+}
+
+/// Fails the test unless `out` is a success, showing its stderr.
+pub fn assert_success(out: &Output) {
+    assert!(
+        out.status.success(),
+        "exit {}: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

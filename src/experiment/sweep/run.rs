@@ -33,6 +33,18 @@ fn pool(jobs: usize) -> Result<rayon::ThreadPool, SweepError> {
         .map_err(|e| SweepError::BadOption(format!("--jobs {n}: {e}")))
 }
 
+/// `run` for the run `i`, unless a signal came: then it is `Interrupted` without starting.
+fn unless_stopped(
+    stop: &StopSignal,
+    i: usize,
+    run: impl FnOnce() -> Result<RunResult, SweepError>,
+) -> (usize, Result<RunResult, SweepError>) {
+    if stop.count() > 0 {
+        return (i, Err(SweepError::Interrupted { done: 0, total: 0 }));
+    }
+    (i, run())
+}
+
 /// Runs (or resumes) the sweep of `cfg` into `opts.out_dir`, telling `progress` how it goes.
 pub fn run_sweep(
     cfg: &Config,
@@ -146,11 +158,7 @@ pub fn run_sweep(
         todo_points
             .par_iter()
             .map(|&i| {
-                if stop.count() > 0 {
-                    return (i, Err(SweepError::Interrupted { done: 0, total: 0 }));
-                }
-                (
-                    i,
+                unless_stopped(stop, i, || {
                     run_point(
                         dir,
                         &configs[i],
@@ -160,8 +168,8 @@ pub fn run_sweep(
                         progress,
                         None,
                         &opts.hardware,
-                    ),
-                )
+                    )
+                })
             })
             .collect()
     });
@@ -185,14 +193,10 @@ pub fn run_sweep(
             todo_dyn
                 .par_iter()
                 .map(|&i| {
-                    if stop.count() > 0 {
-                        return (i, Err(SweepError::Interrupted { done: 0, total: 0 }));
-                    }
-                    let qs = snapshot[i - n_points].as_ref();
-                    let mut c = configs[i].clone();
-                    c.backend.kind = BackendKind::Sim;
-                    (
-                        i,
+                    unless_stopped(stop, i, || {
+                        let qs = snapshot[i - n_points].as_ref();
+                        let mut c = configs[i].clone();
+                        c.backend.kind = BackendKind::Sim;
                         run_point(
                             dir,
                             &c,
@@ -202,8 +206,8 @@ pub fn run_sweep(
                             progress,
                             qs.filter(|r| !r.realtime),
                             &HardwareOptions::default(),
-                        ),
-                    )
+                        )
+                    })
                 })
                 .collect()
         });
