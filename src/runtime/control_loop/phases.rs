@@ -101,6 +101,7 @@ impl LoopState<'_> {
         stop: &StopSignal,
         progress: &Progress,
     ) -> ControlFlow<LoopExit> {
+        // 1. Signals.
         let signals = stop.count();
         let stop_due = self.settings.stop_at_tick.is_some_and(|s| t.tick >= s);
         match SignalStep::decide(signals, stop_due, self.stop_requested) {
@@ -110,9 +111,12 @@ impl LoopState<'_> {
             SignalStep::RampOut => self.ramp_out(t, actuator, signals),
             SignalStep::Run => {}
         }
+        // 2. Chain, 3. write: the time-critical part.
         let cmd = actuator.command(t.tick);
         let written = write_with_retry(backend, t.tick, cmd.out.out_v);
 
+        // 4. Bookkeeping. The write record comes before a fault's safe state, which would
+        // overwrite what the backend reports of the failed write.
         self.chain_events(t, &cmd, actuator);
         self.log_write(backend, t, written.as_ref().err().map(|e| e.kind));
         if let Err(error) = written {
@@ -128,6 +132,7 @@ impl LoopState<'_> {
             &cmd.out,
         );
         self.logger.send(Record::command(t.log_time_ns, msg));
+        // 5. Telemetry, 6. timing.
         self.telemetry(t, backend, progress, cmd.phase_rad);
         self.prev_phase = cmd.phase_rad;
         progress.publish_tick(t.tick);
