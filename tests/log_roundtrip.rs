@@ -88,6 +88,19 @@ fn typed_messages<T: TopicMessage + DeserializeOwned>(path: &Path) -> Vec<T> {
         .collect()
 }
 
+/// `T`'s topic read by [`typed_messages`] equals what the mcap crate's stream decoded.
+fn same_through_log_read<T>(path: &Path, by_topic: &HashMap<String, Vec<mcap::Message<'static>>>)
+where
+    T: TopicMessage + DeserializeOwned + PartialEq + std::fmt::Debug,
+{
+    assert_eq!(
+        typed_messages::<T>(path),
+        decode_all::<T>(&by_topic[T::TOPIC]),
+        "{}",
+        T::TOPIC
+    );
+}
+
 #[test]
 fn every_topic_round_trips_through_streaming_and_indexed_readers() {
     const N: u64 = 500;
@@ -184,38 +197,14 @@ fn every_topic_round_trips_through_streaming_and_indexed_readers() {
         ids.iter().map(|&i| scene(i)).collect::<Vec<_>>()
     );
     // The typed reader of `precess::log::read` gives the same messages, at the same times.
-    assert_eq!(
-        typed_messages::<ActuationCommand>(&path),
-        decode_all::<ActuationCommand>(&by_topic[topics::ACTUATION_COMMAND])
-    );
-    assert_eq!(
-        typed_messages::<DacWrite>(&path),
-        decode_all::<DacWrite>(&by_topic[topics::DAC_WRITE])
-    );
-    assert_eq!(
-        typed_messages::<ShellState>(&path),
-        decode_all::<ShellState>(&by_topic[topics::SHELL_STATE])
-    );
-    assert_eq!(
-        typed_messages::<ShellMeasured>(&path),
-        decode_all::<ShellMeasured>(&by_topic[topics::SHELL_MEASURED])
-    );
-    assert_eq!(
-        typed_messages::<LoopTiming>(&path),
-        decode_all::<LoopTiming>(&by_topic[topics::LOOP_TIMING])
-    );
-    assert_eq!(
-        typed_messages::<LogLine>(&path),
-        decode_all::<LogLine>(&by_topic[topics::LOG])
-    );
-    assert_eq!(
-        typed_messages::<SceneUpdate>(&path),
-        decode_all::<SceneUpdate>(&by_topic[topics::SHELL_SCENE])
-    );
-    assert_eq!(
-        typed_messages::<Event>(&path),
-        decode_all::<Event>(&by_topic[topics::EVENTS])
-    );
+    same_through_log_read::<ActuationCommand>(&path, &by_topic);
+    same_through_log_read::<DacWrite>(&path, &by_topic);
+    same_through_log_read::<ShellState>(&path, &by_topic);
+    same_through_log_read::<ShellMeasured>(&path, &by_topic);
+    same_through_log_read::<LoopTiming>(&path, &by_topic);
+    same_through_log_read::<LogLine>(&path, &by_topic);
+    same_through_log_read::<SceneUpdate>(&path, &by_topic);
+    same_through_log_read::<Event>(&path, &by_topic);
     let events = decode_all::<Event>(&by_topic[topics::EVENTS]);
     for (ev, &i) in events.iter().zip(&ids) {
         let (kind, detail) = event_parts(i);
