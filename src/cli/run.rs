@@ -4,15 +4,15 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use clap::Args;
-use precess::config::{BackendKind, Config, Overrun};
+use precess::config::{BackendKind, Config};
 use precess::log::messages::EventKind;
 use precess::log::{EventDetail, LogOptions, LogWriter, McapTracingLayer, Record};
 use precess::runtime::control_loop::{
-    LoopExit, LoopReport, LoopSettings, Progress, StopSignal, run_loop,
+    LoopExit, LoopOptions, LoopReport, LoopSettings, Progress, StopSignal, run_loop,
 };
-use precess::runtime::{Clock, MonotonicClock, OverrunPolicy, RealtimeOptions, VirtualClock};
+use precess::runtime::{Clock, MonotonicClock, RealtimeOptions, VirtualClock};
 
-use super::{CliError, CliResult};
+use super::{CliError, CliResult, progress, watch_signals};
 
 /// Arguments of `precess run`.
 #[derive(Args, Debug)]
@@ -67,67 +67,6 @@ fn timestamp() -> String {
         rem % 3600 / 60,
         rem % 60
     )
-}
-
-fn spawn_signal_thread(stop: StopSignal) -> Result<(), CliError> {
-    precess::runtime::signals::watch(
-        stop,
-        "signal received: ramping down to 0 V (again: 0 V at once)",
-        "second signal: 0 V now",
-    )
-    .map_err(|e| CliError::failure(format!("cannot install the signal handlers: {e}")))
-}
-
-fn spawn_progress(progress: Progress, total_ticks: u64, rate_hz: f64) -> indicatif::ProgressBar {
-    use std::io::IsTerminal;
-    let bar = indicatif::ProgressBar::new(total_ticks);
-    if !std::io::stderr().is_terminal() {
-        // No terminal (CI, a pipe): a plain line every 10 s instead of a bar.
-        let b = bar.clone();
-        std::thread::Builder::new()
-            .name("progress".into())
-            .spawn(move || {
-                let mut last = Instant::now();
-                while !b.is_finished() {
-                    std::thread::sleep(Duration::from_millis(200));
-                    if last.elapsed() >= Duration::from_secs(10) {
-                        last = Instant::now();
-                        let tick = progress.tick();
-                        eprintln!(
-                            "precess: t = {:.1} s of {:.1} s, θ = {:+.3} rad",
-                            tick as f64 / rate_hz,
-                            total_ticks as f64 / rate_hz,
-                            progress.theta()
-                        );
-                    }
-                }
-            })
-            .ok();
-        return bar;
-    }
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {percent:>3}% t={msg}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    let b = bar.clone();
-    std::thread::Builder::new()
-        .name("progress".into())
-        .spawn(move || {
-            while !b.is_finished() {
-                let tick = progress.tick();
-                b.set_position(tick);
-                b.set_message(format!(
-                    "{:.1} s  θ={:+.3} rad",
-                    tick as f64 / rate_hz,
-                    progress.theta()
-                ));
-                std::thread::sleep(Duration::from_millis(200));
-            }
-        })
-        .ok();
-    bar
 }
 
 /// Runs `precess run`.
@@ -200,71 +139,57 @@ pub fn run(a: RunArgs) -> CliResult {
     install_tracing(sender.clone(), settings_epoch(a.virtual_time));
     tracing::info!(config = %config_name, log = %log_path.display(), virtual_time = a.virtual_time, "run starting");
     let stop = StopSignal::new();
-    spawn_signal_thread(stop.clone())?;
+    watch_signals(
+        &stop,
+        "signal received: ramping down to 0 V (again: 0 V at once)",
+    )?;
     let progress = Progress::new();
     let total_ticks = (cfg.duration_s() * f64::from(rate_hz)).round() as u64;
-    let bar = spawn_progress(progress.clone(), total_ticks, f64::from(rate_hz));
+    let bar = progress::run_bar(progress.clone(), total_ticks, f64::from(rate_hz));
 
-    let stop_at_tick = a.duration.map(|d| {
-        let ramp_out = (cfg.waveform.ramp_out_s * f64::from(rate_hz)).round() as u64;
-        ((d * f64::from(rate_hz)).round() as u64).saturating_sub(ramp_out)
-    });
-    let overrun = match cfg.r#loop.overrun {
-        Overrun::Skip => OverrunPolicy::Skip,
-        Overrun::CatchUp => OverrunPolicy::CatchUp,
-    };
-    let mut settings = LoopSettings {
-        rate_hz,
-        overrun,
-        stop_at_tick,
-        amplitude_v: cfg.waveform.amplitude_v,
-        epoch_offset_ns: None,
-        blocking_log: a.virtual_time,
-        scene_every_ticks: (cfg.log.scene_hz > 0.0)
-            .then(|| ((f64::from(rate_hz) / cfg.log.scene_hz).round() as u64).max(1)),
-        radius_m: shell.radius_m,
-    };
+    let settings = LoopSettings::from_config(
+        &cfg,
+        &LoopOptions {
+            duration_s: a.duration,
+            virtual_time: a.virtual_time,
+            scene: true,
+        },
+    );
     let started = std::time::Instant::now();
     let log_sender = (!a.no_log).then_some(&sender);
-    let result = if a.virtual_time {
-        let mut clock = VirtualClock::new();
-        run_loop(
-            &mut clock,
-            backend.as_mut(),
-            &mut actuator,
-            log_sender,
-            &settings,
-            &stop,
-            &progress,
-        )
+    let (mut virtual_clock, mut real_clock);
+    let clock: &mut dyn Clock = if a.virtual_time {
+        virtual_clock = VirtualClock::new();
+        &mut virtual_clock
     } else {
-        let mut clock = MonotonicClock::new().map_err(|e| CliError::failure(e.to_string()))?;
-        settings.epoch_offset_ns = Some(clock.unix_epoch_offset_ns());
+        real_clock = MonotonicClock::new().map_err(|e| CliError::failure(e.to_string()))?;
         let opts = if a.no_realtime {
             RealtimeOptions::none()
         } else {
             RealtimeOptions::best_effort()
         };
         let rt = precess::runtime::apply(&opts);
-        let now = clock.now_ns();
+        let now = real_clock.now_ns();
         sender.send(Record::event(
-            clock.to_unix_epoch_ns(now),
+            real_clock.to_unix_epoch_ns(now),
             0.0,
             EventKind::Realtime,
             EventDetail::Text(rt.to_string()),
         ));
-        let r = run_loop(
-            &mut clock,
-            backend.as_mut(),
-            &mut actuator,
-            Some(&sender),
-            &settings,
-            &stop,
-            &progress,
-        );
-        precess::runtime::release_cpu_dma_latency();
-        r
+        &mut real_clock
     };
+    let result = run_loop(
+        clock,
+        backend.as_mut(),
+        &mut actuator,
+        log_sender,
+        &settings,
+        &stop,
+        &progress,
+    );
+    if !a.virtual_time {
+        precess::runtime::release_cpu_dma_latency();
+    }
     bar.finish_and_clear();
     let report = result.map_err(|e| CliError::failure(e.to_string()))?;
     let stats = writer
