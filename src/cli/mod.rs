@@ -1,10 +1,13 @@
 //! Command-line parsing and dispatch.
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 
 mod identify;
+mod logging;
 mod progress;
 mod run;
+mod run_json;
+mod run_meta;
 mod scene;
 mod sweep;
 mod uc;
@@ -59,6 +62,13 @@ fn watch_signals(
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// More diagnostics on stderr (-v info, -vv debug, -vvv trace); `RUST_LOG` overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    /// Fewer diagnostics on stderr (-q errors only, no progress or final report; -qq
+    /// nothing); `RUST_LOG` overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true, conflicts_with = "verbose")]
+    quiet: u8,
 }
 
 #[derive(Subcommand, Debug)]
@@ -86,6 +96,16 @@ enum Command {
     Identify(identify::IdentifyCommand),
     /// One lab scene of the model: an SVG figure, a CSV and a JSON summary in --out DIR.
     Scene(scene::SceneArgs),
+    /// Print a shell completion script for SHELL on stdout (e.g. `precess completions bash
+    /// > ~/.local/share/bash-completion/completions/precess`).
+    Completions {
+        /// The shell.
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
+    /// Print the manual page (roff) on stdout (e.g. `precess man > precess.1; man -l
+    /// precess.1`).
+    Man,
 }
 
 #[derive(Subcommand, Debug)]
@@ -112,8 +132,27 @@ pub fn main() -> i32 {
             return code;
         }
     };
+    let verbosity = logging::Verbosity {
+        verbose: cli.verbose,
+        quiet: cli.quiet,
+    };
+    if !matches!(cli.command, Command::Run(_)) {
+        logging::install::<tracing_subscriber::layer::Identity>(verbosity, None);
+    }
     let result = match cli.command {
-        Command::Run(a) => run::run(a),
+        Command::Run(a) => run::run(a, verbosity),
+        Command::Completions { shell } => {
+            clap_complete::generate(
+                shell,
+                &mut Cli::command(),
+                "precess",
+                &mut std::io::stdout(),
+            );
+            Ok(())
+        }
+        Command::Man => clap_mangen::Man::new(Cli::command())
+            .render(&mut std::io::stdout())
+            .map_err(|e| CliError::failure(format!("cannot write the manual page: {e}"))),
         Command::Sweep(a) => sweep::run(a),
         Command::Uc(c) => uc::run(c),
         Command::Bench(c) => uc::run_bench(c),

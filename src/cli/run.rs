@@ -5,6 +5,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use clap::Args;
 use precess::config::{BackendKind, Config};
+use precess::log::live::{self, LiveOptions, LiveServer};
 use precess::log::messages::EventKind;
 use precess::log::{EventDetail, LogOptions, LogWriter, McapTracingLayer, Record};
 use precess::runtime::control_loop::{
@@ -12,6 +13,8 @@ use precess::runtime::control_loop::{
 };
 use precess::runtime::{Clock, MonotonicClock, RealtimeOptions, VirtualClock};
 
+use super::logging::{self, Verbosity};
+use super::run_meta::{RUN_METADATA_NAME, RunFacts, run_metadata, source_attachments};
 use super::{CliError, CliResult, progress, watch_signals};
 
 /// Arguments of `precess run`.
@@ -42,6 +45,45 @@ pub struct RunArgs {
     /// Write no MCAP file (only with --virtual-time: for measuring the loop's throughput).
     #[arg(long, requires = "virtual_time")]
     pub no_log: bool,
+    /// Serve a Foxglove live view (WebSocket, read-only) on ADDR (default: `[live] bind`,
+    /// 127.0.0.1:8765). Put it after CONFIG, or write --live=ADDR.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1)]
+    pub live: Option<Option<String>>,
+    /// Allow --live on a non-loopback address (anyone who can reach it sees the run).
+    #[arg(long, requires = "live")]
+    pub live_bind_any: bool,
+    /// Print the final summary as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Binds the live view if `--live` was given: before anything else is output, so a port in
+/// use is an exit 2 that names it.
+fn start_live(a: &RunArgs, cfg: &Config) -> Result<Option<LiveServer>, CliError> {
+    let Some(addr) = &a.live else {
+        return Ok(None);
+    };
+    let text = addr.as_deref().unwrap_or(&cfg.live.bind);
+    let bad = |e: live::LiveError| CliError::bad_input(format!("--live: {e}"));
+    let bind = live::parse_bind(text).map_err(bad)?;
+    let exposed = live::check_exposure(bind, a.live_bind_any).map_err(bad)?;
+    let server = LiveServer::start(&LiveOptions {
+        bind,
+        hz: cfg.live.hz,
+        name: "precess".to_owned(),
+    })
+    .map_err(|e| match e {
+        live::LiveError::Start { .. } => CliError::failure(format!("--live: {e}")),
+        e => bad(e),
+    })?;
+    if exposed {
+        eprintln!(
+            "warning: the live view listens on {} (not loopback): anyone who can reach this \
+             machine can watch the run (read-only)",
+            server.local_addr()
+        );
+    }
+    Ok(Some(server))
 }
 
 /// `{timestamp}` → UTC `YYYYMMDDTHHMMSSZ`.
@@ -70,7 +112,7 @@ fn timestamp() -> String {
 }
 
 /// Runs `precess run`.
-pub fn run(a: RunArgs) -> CliResult {
+pub fn run(a: RunArgs, verbosity: Verbosity) -> CliResult {
     let cfg = match &a.config {
         Some(p) => Config::load(p),
         None => Config::load_embedded_default(),
@@ -86,6 +128,17 @@ pub fn run(a: RunArgs) -> CliResult {
         return Err(CliError::bad_input(format!(
             "--duration {d}: must be a finite number of seconds > 0"
         )));
+    }
+    let live = start_live(&a, &cfg)?;
+    if let Some(server) = &live
+        && !verbosity.is_quiet()
+    {
+        eprintln!(
+            "live view: {} (Foxglove or Lichtblick: Open connection → Foxglove WebSocket), \
+             {} Hz",
+            server.url(),
+            server.hz()
+        );
     }
     let shell = cfg
         .shell_params()
@@ -126,8 +179,10 @@ pub fn run(a: RunArgs) -> CliResult {
     let json = cfg
         .to_json()
         .map_err(|e| CliError::failure(e.to_string()))?;
-    let mut options = LogOptions::default().with_config(toml, json);
+    let mut options = LogOptions::default().with_config(toml.clone(), json);
     options.scene = cfg.log.scene_hz > 0.0;
+    options.attachments = source_attachments(&cfg);
+    options.live = live.clone();
     let log_path = if a.no_log {
         std::env::temp_dir().join(format!("precess-nolog-{}.mcap", std::process::id()))
     } else {
@@ -136,7 +191,7 @@ pub fn run(a: RunArgs) -> CliResult {
     let (writer, sender) =
         LogWriter::create(&log_path, options).map_err(|e| CliError::failure(e.to_string()))?;
 
-    install_tracing(sender.clone(), settings_epoch(a.virtual_time));
+    install_tracing(sender.clone(), settings_epoch(a.virtual_time), verbosity);
     tracing::info!(config = %config_name, log = %log_path.display(), virtual_time = a.virtual_time, "run starting");
     let stop = StopSignal::new();
     watch_signals(
@@ -145,7 +200,11 @@ pub fn run(a: RunArgs) -> CliResult {
     )?;
     let progress = Progress::new();
     let total_ticks = (cfg.duration_s() * f64::from(rate_hz)).round() as u64;
-    let bar = progress::run_bar(progress.clone(), total_ticks, f64::from(rate_hz));
+    let bar = if verbosity.is_quiet() || a.json {
+        indicatif::ProgressBar::hidden()
+    } else {
+        progress::run_bar(progress.clone(), total_ticks, f64::from(rate_hz))
+    };
 
     let settings = LoopSettings::from_config(
         &cfg,
@@ -158,8 +217,10 @@ pub fn run(a: RunArgs) -> CliResult {
     let started = std::time::Instant::now();
     let log_sender = (!a.no_log).then_some(&sender);
     let (mut virtual_clock, mut real_clock);
+    let realtime;
     let clock: &mut dyn Clock = if a.virtual_time {
         virtual_clock = VirtualClock::new();
+        realtime = "none: virtual time".to_owned();
         &mut virtual_clock
     } else {
         real_clock = MonotonicClock::new().map_err(|e| CliError::failure(e.to_string()))?;
@@ -169,6 +230,7 @@ pub fn run(a: RunArgs) -> CliResult {
             RealtimeOptions::best_effort()
         };
         let rt = precess::runtime::apply(&opts);
+        realtime = rt.to_string();
         let now = real_clock.now_ns();
         sender.send(Record::event(
             real_clock.to_unix_epoch_ns(now),
@@ -178,6 +240,18 @@ pub fn run(a: RunArgs) -> CliResult {
         ));
         &mut real_clock
     };
+    let facts = RunFacts {
+        validated_toml: &toml,
+        config_name: &config_name,
+        config: &cfg,
+        arm: a.arm,
+        virtual_time: a.virtual_time,
+        realtime,
+        live_url: live.as_ref().map(LiveServer::url),
+    };
+    writer
+        .write_metadata(RUN_METADATA_NAME, run_metadata(&facts))
+        .map_err(|e| CliError::failure(e.to_string()))?;
     let result = run_loop(
         clock,
         backend.as_mut(),
@@ -195,13 +269,30 @@ pub fn run(a: RunArgs) -> CliResult {
     let stats = writer
         .finish()
         .map_err(|e| CliError::failure(format!("log {}: {e}", log_path.display())))?;
-    print_report(
-        &report,
-        &log_path,
-        stats.records_written,
-        stats.records_dropped,
-        started.elapsed(),
-    );
+    if let Some(server) = &live {
+        server.stop();
+    }
+    if a.json {
+        println!(
+            "{}",
+            super::run_json::summary_json(&report, &log_path, &stats, started.elapsed())
+        );
+    } else if !verbosity.is_quiet() {
+        print_report(
+            &report,
+            &log_path,
+            stats.records_written,
+            stats.records_dropped,
+            started.elapsed(),
+        );
+        if let Some(l) = stats.live {
+            eprintln!(
+                "live view: {} client(s), {} messages sent, {} held back by the {} Hz \
+                 decimation, {} outbox-full notice(s)",
+                l.clients, l.published, l.decimated, cfg.live.hz, l.overflow_notices
+            );
+        }
+    }
     match report.exit {
         LoopExit::Completed | LoopExit::Stopped { .. } => Ok(()),
         LoopExit::Fault {
@@ -249,10 +340,13 @@ fn settings_epoch(virtual_time: bool) -> Option<Instant> {
     virtual_time.then(Instant::now)
 }
 
-/// tracing → stderr (warnings and errors) and → `/log` (info and above).
-fn install_tracing(sender: precess::log::LogSender, virtual_start: Option<Instant>) {
-    use tracing_subscriber::Layer;
-    use tracing_subscriber::layer::SubscriberExt;
+/// tracing → stderr (`-v`/`-q`/`RUST_LOG`, default warnings and errors) and → `/log` (info
+/// and above).
+fn install_tracing(
+    sender: precess::log::LogSender,
+    virtual_start: Option<Instant>,
+    verbosity: Verbosity,
+) {
     let mut layer = McapTracingLayer::new(sender);
     if let Some(start) = virtual_start {
         layer = layer.with_clock(move || {
@@ -260,10 +354,5 @@ fn install_tracing(sender: precess::log::LogSender, virtual_start: Option<Instan
             (ns, ns as f64 * 1e-9)
         });
     }
-    let stderr = tracing_subscriber::fmt::layer()
-        .with_writer(std::io::stderr)
-        .with_target(false)
-        .with_filter(tracing_subscriber::filter::LevelFilter::WARN);
-    let subscriber = tracing_subscriber::registry().with(layer).with(stderr);
-    let _ = tracing::subscriber::set_global_default(subscriber);
+    logging::install(verbosity, Some(layer));
 }

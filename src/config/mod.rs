@@ -21,6 +21,7 @@ pub mod angle;
 mod backend;
 pub mod embedded;
 mod error;
+mod live;
 mod model_params;
 mod source;
 mod validate;
@@ -40,6 +41,7 @@ pub use backend::{
     SerialConfig, SlcanConfig, calibration_from,
 };
 pub use error::ConfigError;
+pub use live::LiveConfig;
 pub use source::{EmbeddedResolver, FsResolver, IncludeResolver, Provenance};
 
 /// A validated configuration: the merged result of a file and its includes.
@@ -67,6 +69,9 @@ pub struct Config {
     /// `[log]`: MCAP logging.
     #[serde(default)]
     pub log: LogConfig,
+    /// `[live]`: the Foxglove live view (`precess run --live`).
+    #[serde(default, skip_serializing_if = "LiveConfig::is_default")]
+    pub live: LiveConfig,
     /// `[sweep]`: rate and amplitude sweeps (`precess sweep`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sweep: Option<SweepConfig>,
@@ -560,6 +565,7 @@ fn known_keys(path: &str) -> Option<&'static [&'static str]> {
         "backend.serial" => fields_of::<SerialConfig>(),
         "backend.calibration" => fields_of::<CalibrationConfig>(),
         "log" => fields_of::<LogConfig>(),
+        "live" => fields_of::<LiveConfig>(),
         "sweep" => fields_of::<SweepConfig>(),
         _ => return None,
     })

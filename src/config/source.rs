@@ -91,6 +91,17 @@ impl Provenance {
         &self.root
     }
 
+    /// Every file that set a key: the top-level file first, then the included ones in name
+    /// order (names as in messages: paths as given, `<embedded>/…` for embedded files).
+    pub fn files(&self) -> Vec<&str> {
+        let mut files = vec![self.root.as_str()];
+        let mut others: Vec<&str> = self.by_key.values().map(String::as_str).collect();
+        others.sort_unstable();
+        others.dedup();
+        files.extend(others.into_iter().filter(|f| *f != self.root));
+        files
+    }
+
     /// The file that set `key` (or its nearest enclosing table), else the top-level file.
     /// Array indices (`directions_rad[1]`) are ignored.
     pub fn file_of(&self, key: &str) -> &str {

@@ -268,6 +268,24 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
         "must lie in [0, loop.rate_hz] Hz",
     )?;
 
+    // [live]
+    if let Err(e) = crate::log::live::parse_bind(&c.live.bind) {
+        return Err(k.fail(
+            "live.bind",
+            format!("{:?}", c.live.bind),
+            match e {
+                crate::log::live::LiveError::BadAddress { reason, .. } => reason,
+                other => other.to_string(),
+            },
+        ));
+    }
+    k.check(
+        above_upto(c.live.hz, 0.0, crate::log::live::MAX_HZ),
+        "live.hz",
+        c.live.hz,
+        "must lie in (0, 1000] Hz",
+    )?;
+
     // [sweep]
     if let Some(sw) = &c.sweep {
         k.check(

@@ -96,6 +96,14 @@ pub enum LogError {
         /// Why reading stopped.
         reason: String,
     },
+    /// The live view could not advertise the log's channels.
+    #[error("log {}: {source}", path.display())]
+    Live {
+        /// The file being written.
+        path: PathBuf,
+        /// The live view's error.
+        source: super::live::LiveError,
+    },
     /// The options given to [`LogWriter::create`](super::LogWriter::create) are unusable.
     #[error("invalid log options for {}: {reason}", path.display())]
     InvalidOptions {

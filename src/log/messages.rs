@@ -8,7 +8,9 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+pub use super::log_level::LogLevel;
 use super::record::EventDetail;
+use super::scene::FoxgloveTime;
 use crate::backend::ErrorKind;
 use crate::config::BackendKind;
 
@@ -26,7 +28,7 @@ pub mod topics {
     pub const LOOP_TIMING: &str = "/loop/timing";
     /// [`Event`](super::Event): start, arming, snaps, faults, ...
     pub const EVENTS: &str = "/events";
-    /// [`LogLine`](super::LogLine): tracing messages.
+    /// [`LogLine`](super::LogLine) (`foxglove.Log`): tracing messages.
     pub const LOG: &str = "/log";
     /// [`SceneUpdate`](crate::log::SceneUpdate): opt-in 3D mesh of the shell.
     pub const SHELL_SCENE: &str = "/shell/scene";
@@ -268,17 +270,35 @@ pub struct Event {
     pub data: Option<EventDetail>,
 }
 
-/// `/log`: one tracing event.
+/// `/log`: one tracing event, a `foxglove.Log` (so Foxglove's Log panel shows it) with the
+/// run time and the tracing target added.
+///
+/// `timestamp`, `level` (a number), `message`, `name`, `file` and `line` are the fields of
+/// `foxglove.Log`; `t_s` and `target` are precess's. Files written before `/log` became
+/// `foxglove.Log` (level names, no `timestamp`/`name`) still decode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct LogLine {
     /// Run time τ in seconds (see [`McapTracingLayer`](crate::log::McapTracingLayer)).
     pub t_s: f64,
-    /// `ERROR`, `WARN`, `INFO`, `DEBUG` or `TRACE`.
-    pub level: String,
+    /// The level: written as the `foxglove.LogLevel` number, compares equal to its name
+    /// (`level == "WARN"`).
+    pub level: LogLevel,
     /// The tracing target (usually the module path).
     pub target: String,
     /// The message, followed by any other fields as `key=value`.
     pub message: String,
+    /// `foxglove.Log` timestamp: the message's MCAP log time as seconds and nanoseconds.
+    #[serde(default)]
+    pub timestamp: FoxgloveTime,
+    /// `foxglove.Log` name: the process and the target (`precess/precess::cli::run`).
+    #[serde(default)]
+    pub name: String,
+    /// `foxglove.Log` file: the source file of the event, when tracing knows it.
+    #[serde(default)]
+    pub file: String,
+    /// `foxglove.Log` line: the source line of the event (0 when unknown).
+    #[serde(default)]
+    pub line: u32,
 }
 
 macro_rules! topic_message {
@@ -304,4 +324,4 @@ topic_message!(
 );
 topic_message!(LoopTiming, topics::LOOP_TIMING, "precess.LoopTiming");
 topic_message!(Event, topics::EVENTS, "precess.Event");
-topic_message!(LogLine, topics::LOG, "precess.LogLine");
+topic_message!(LogLine, topics::LOG, "foxglove.Log");

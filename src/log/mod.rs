@@ -22,18 +22,22 @@
 //! ```
 
 mod error;
+pub mod live;
+mod log_level;
 pub mod messages;
 pub mod read;
 mod record;
 mod scene;
+pub mod schema;
 mod sender;
 mod summary;
 mod tracing_layer;
 mod writer;
 
 pub use error::LogError;
+pub use live::{LiveOptions, LiveServer, LiveStats};
 pub use messages::{
-    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, MeasuredSample,
+    ActuationCommand, DacWrite, Event, EventKind, LogLevel, LogLine, LoopTiming, MeasuredSample,
     ShellMeasured, ShellState, TopicMessage, WriteResult, topics,
 };
 pub use read::{LogReader, ReadStatus, Stamped};
@@ -45,4 +49,4 @@ pub use scene::{
 pub use sender::LogSender;
 pub use summary::{FaultEntry, PercentilesUs, RunSummary, summarize};
 pub use tracing_layer::{LogClock, McapTracingLayer};
-pub use writer::{CONFIG_METADATA_NAME, LogOptions, LogStats, LogWriter};
+pub use writer::{CONFIG_METADATA_NAME, LogAttachment, LogOptions, LogStats, LogWriter};

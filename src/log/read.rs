@@ -49,6 +49,53 @@ pub fn topic<T: TopicMessage + DeserializeOwned>(path: &Path) -> Result<Topic<T>
     Ok(LogReader::open(path)?.topic())
 }
 
+/// An attachment of the file (precess stores the source TOML of the configuration).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Attachment {
+    /// Its name.
+    pub name: String,
+    /// Its media type.
+    pub media_type: String,
+    /// Its content.
+    pub data: Vec<u8>,
+}
+
+/// Every attachment of the file at `path`, in file order; for a killed run's file, those
+/// before the damage.
+///
+/// # Errors
+/// [`LogError::Read`] if the file cannot be read, [`LogError::NotMcap`] if it is not MCAP.
+pub fn attachments(path: &Path) -> Result<Vec<Attachment>, LogError> {
+    let mut reader = LogReader::open(path)?;
+    let mut found = Vec::new();
+    loop {
+        let record = match reader.reader.next_event() {
+            Some(Ok(LinearReadEvent::ReadRequest(n))) => {
+                let read = reader
+                    .file
+                    .read(reader.reader.insert(n))
+                    .map_err(|source| LogError::Read {
+                        path: path.to_owned(),
+                        source,
+                    })?;
+                reader.reader.notify_read(read);
+                continue;
+            }
+            Some(Ok(LinearReadEvent::Record { opcode, data })) => mcap::parse_record(opcode, data),
+            Some(Err(_)) | None => return Ok(found),
+        };
+        match record {
+            Ok(McapRecord::Attachment { header, data, .. }) => found.push(Attachment {
+                name: header.name,
+                media_type: header.media_type,
+                data: data.into_owned(),
+            }),
+            Ok(_) => {}
+            Err(_) => return Ok(found),
+        }
+    }
+}
+
 /// A channel of the file: its topic and encodings.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ChannelInfo {

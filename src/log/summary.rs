@@ -97,6 +97,15 @@ pub struct RunSummary {
     pub last_command_t_s: Option<f64>,
     /// Messages on known topics whose JSON could not be decoded.
     pub undecodable: u64,
+    /// The `run` metadata record (precess version, git revision, host, armed, real-time
+    /// settings, config hash), when the file has one.
+    pub run: Option<BTreeMap<String, String>>,
+    /// `/log` lines per level name (`INFO`, `WARN`, ...).
+    pub log_levels: BTreeMap<String, u64>,
+    /// The live view's counts from its final `live` info event (`clients`, `subscriptions`,
+    /// `published`, `decimated`, `overflow_notices`: messages a slow client lost), when the
+    /// run served one.
+    pub live: Option<BTreeMap<String, u64>>,
 }
 
 /// Reads the log at `path` and summarises it. Fails only if the file cannot be read or is
@@ -145,6 +154,11 @@ struct StateView {
 }
 
 #[derive(Deserialize)]
+struct LogView {
+    level: Option<super::messages::LogLevel>,
+}
+
+#[derive(Deserialize)]
 struct EventView {
     t_s: Option<f64>,
     kind: String,
@@ -171,6 +185,22 @@ struct Accumulator {
     last_out_v: Option<[f64; 3]>,
     last_command_t_s: Option<f64>,
     undecodable: u64,
+    run: Option<BTreeMap<String, String>>,
+    log_levels: BTreeMap<String, u64>,
+    live: Option<BTreeMap<String, u64>>,
+}
+
+/// The counts of a `live k=v ...` info event.
+fn live_counts(detail: &str) -> Option<BTreeMap<String, u64>> {
+    let rest = detail.strip_prefix("live ")?;
+    Some(
+        rest.split_whitespace()
+            .filter_map(|kv| {
+                let (k, v) = kv.split_once('=')?;
+                Some((k.to_owned(), v.parse().ok()?))
+            })
+            .collect(),
+    )
 }
 
 impl Default for Accumulator {
@@ -195,6 +225,9 @@ impl Default for Accumulator {
             last_out_v: None,
             last_command_t_s: None,
             undecodable: 0,
+            run: None,
+            log_levels: BTreeMap::new(),
+            live: None,
         }
     }
 }
@@ -230,6 +263,10 @@ fn percentiles(h: &Histogram<u64>) -> Option<PercentilesUs> {
 
 impl Accumulator {
     fn metadata(&mut self, m: Metadata) {
+        if m.name == "run" {
+            self.run = Some(m.metadata);
+            return;
+        }
         if m.name != CONFIG_METADATA_NAME {
             return;
         }
@@ -290,9 +327,20 @@ impl Accumulator {
                         "dropped_records" => {
                             self.dropped = self.dropped.max(dropped_count(&ev).unwrap_or(0));
                         }
+                        "info" => {
+                            if let Some(c) = ev.detail.as_deref().and_then(live_counts) {
+                                self.live = Some(c);
+                            }
+                        }
                         _ => {}
                     }
                     *self.events.entry(ev.kind).or_insert(0) += 1;
+                })
+                .is_ok(),
+            topics::LOG => serde_json::from_slice::<LogView>(data)
+                .map(|l| {
+                    let name = l.level.unwrap_or_default().as_str().to_owned();
+                    *self.log_levels.entry(name).or_insert(0) += 1;
                 })
                 .is_ok(),
             _ => true,
@@ -345,6 +393,9 @@ impl Accumulator {
             last_out_v: self.last_out_v,
             last_command_t_s: self.last_command_t_s,
             undecodable: self.undecodable,
+            run: self.run,
+            log_levels: self.log_levels,
+            live: self.live,
             config: self.config,
             message_counts: self.counts,
             events: self.events,
@@ -387,6 +438,18 @@ impl fmt::Display for RunSummary {
             Some(v) => format!("{v} {unit}"),
             None => "?".to_owned(),
         };
+        if let Some(run) = &self.run {
+            let get = |k: &str| run.get(k).map_or("?", String::as_str);
+            writeln!(
+                f,
+                "precess      {} (git {}) on {}; armed {}; real time: {}",
+                get("precess_version"),
+                get("git_revision"),
+                get("host"),
+                get("armed"),
+                get("realtime")
+            )?;
+        }
         writeln!(
             f,
             "config       backend {}, amplitude {}, rate {}, loop {}",
@@ -436,6 +499,26 @@ impl fmt::Display for RunSummary {
             }
         }
         writeln!(f, "dropped      {} records", self.dropped_records)?;
+        if !self.log_levels.is_empty() {
+            let list: Vec<String> = self
+                .log_levels
+                .iter()
+                .map(|(k, n)| format!("{k} {n}"))
+                .collect();
+            writeln!(f, "log lines    {}", list.join(", "))?;
+        }
+        if let Some(live) = &self.live {
+            let get = |k: &str| live.get(k).copied().unwrap_or(0);
+            writeln!(
+                f,
+                "live view    {} client(s), {} messages sent, {} decimated, {} outbox-full \
+                 notice(s) (a slow client lost messages)",
+                get("clients"),
+                get("published"),
+                get("decimated"),
+                get("overflow_notices")
+            )?;
+        }
         if self.undecodable > 0 {
             writeln!(f, "undecodable  {} messages", self.undecodable)?;
         }

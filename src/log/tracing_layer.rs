@@ -8,8 +8,9 @@ use tracing::field::{Field, Visit};
 use tracing::{Event as TracingEvent, Level, Subscriber};
 use tracing_subscriber::layer::{Context, Layer};
 
-use super::messages::LogLine;
+use super::messages::{LogLevel, LogLine};
 use super::record::Record;
+use super::scene::FoxgloveTime;
 use super::sender::LogSender;
 
 /// Source of (MCAP log time in ns, run time `t_s` in s) for log lines.
@@ -26,6 +27,8 @@ pub struct McapTracingLayer {
     sender: LogSender,
     max_level: Level,
     clock: LogClock,
+    /// The process named in `foxglove.Log` `name` (`precess`, `hil-sim`).
+    process: &'static str,
 }
 
 impl fmt::Debug for McapTracingLayer {
@@ -50,7 +53,14 @@ impl McapTracingLayer {
             sender,
             max_level: Level::INFO,
             clock,
+            process: "precess",
         }
+    }
+
+    /// Names the process in each line's `foxglove.Log` `name` (default `precess`).
+    pub fn with_process_name(mut self, process: &'static str) -> Self {
+        self.process = process;
+        self
     }
 
     /// Forwards events up to `level` in verbosity (e.g. `Level::DEBUG` adds DEBUG).
@@ -113,9 +123,13 @@ impl<S: Subscriber> Layer<S> for McapTracingLayer {
             log_time_ns,
             LogLine {
                 t_s,
-                level: meta.level().as_str().to_owned(),
+                level: LogLevel::from(*meta.level()),
                 target: meta.target().to_owned(),
                 message,
+                timestamp: FoxgloveTime::from_ns(log_time_ns),
+                name: format!("{}/{}", self.process, meta.target()),
+                file: meta.file().unwrap_or_default().to_owned(),
+                line: meta.line().unwrap_or(0),
             },
         ));
     }

@@ -5,12 +5,14 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use mcap::records::{MessageHeader, Metadata};
+
+use super::live::{LiveFeed, LiveServer, LiveStats};
 use mcap::{Compression, WriteOptions};
 
 use super::error::LogError;
@@ -40,6 +42,23 @@ pub struct LogOptions {
     /// Content of the `config` metadata record, written at creation (e.g. keys `toml` and
     /// `json` holding the validated configuration).
     pub metadata: BTreeMap<String, String>,
+    /// MCAP attachments written at creation (e.g. the source TOML files).
+    pub attachments: Vec<LogAttachment>,
+    /// The live view to feed: every channel registered in the file is advertised on it and
+    /// every record written is offered to it ([`live`](super::live)).
+    pub live: Option<LiveServer>,
+}
+
+/// An MCAP attachment: a file stored whole in the log (`precess run` stores the source TOML
+/// of the configuration, media type `application/toml`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LogAttachment {
+    /// Its name (the file's path as given).
+    pub name: String,
+    /// Media type.
+    pub media_type: String,
+    /// Its content.
+    pub data: Vec<u8>,
 }
 
 impl Default for LogOptions {
@@ -50,6 +69,8 @@ impl Default for LogOptions {
             chunk_size: 1024 * 1024,
             scene: false,
             metadata: BTreeMap::new(),
+            attachments: Vec::new(),
+            live: None,
         }
     }
 }
@@ -73,6 +94,8 @@ pub struct LogStats {
     pub records_dropped: u64,
     /// Size of the finished file in bytes.
     pub bytes: u64,
+    /// What the live view did, when the log fed one.
+    pub live: Option<LiveStats>,
 }
 
 /// Owner of the writer thread of one MCAP run log.
@@ -86,7 +109,12 @@ pub struct LogWriter {
     shared: Arc<Shared>,
     thread: Option<JoinHandle<Result<LogStats, LogError>>>,
     path: PathBuf,
+    /// Metadata records waiting for the writer thread ([`write_metadata`](Self::write_metadata)).
+    pending_metadata: PendingMetadata,
 }
+
+/// Metadata records handed to the writer thread outside the tick queue.
+type PendingMetadata = Arc<Mutex<Vec<Metadata>>>;
 
 impl LogWriter {
     /// Creates the file (and its parent directories), writes the header, schemas, channels
@@ -104,7 +132,9 @@ impl LogWriter {
                 reason: "flush_interval must be positive",
             });
         }
-        let state = FileState::create(path, &options)?;
+        let mut state = FileState::create(path, &options)?;
+        let pending_metadata = PendingMetadata::default();
+        state.pending_metadata = pending_metadata.clone();
         let shared = Arc::new(Shared::new(options.queue_capacity));
         let thread_shared = shared.clone();
         let flush_interval = options.flush_interval;
@@ -128,6 +158,7 @@ impl LogWriter {
                 shared,
                 thread: Some(thread),
                 path: path.to_owned(),
+                pending_metadata,
             },
             sender,
         ))
@@ -166,6 +197,23 @@ impl LogWriter {
             std::thread::sleep(Duration::from_micros(200));
         }
         Ok(())
+    }
+
+    /// Writes a metadata record `name` (e.g. `run`: what ran, where, with which real-time
+    /// settings) and waits until it is in the file ([`flush`](Self::flush)). Not for the tick
+    /// thread: it waits.
+    pub fn write_metadata(
+        &self,
+        name: impl Into<String>,
+        metadata: BTreeMap<String, String>,
+    ) -> Result<(), LogError> {
+        if let Ok(mut pending) = self.pending_metadata.lock() {
+            pending.push(Metadata {
+                name: name.into(),
+                metadata,
+            });
+        }
+        self.flush()
     }
 
     /// Stops the writer after it has drained the queue, writes a final `dropped_records`
@@ -237,27 +285,77 @@ struct FileState {
     last_log_time_ns: u64,
     last_t_s: f64,
     dirty: bool,
+    /// The live view's side of the writer, when one is fed.
+    live: Option<LiveFeed>,
+    pending_metadata: PendingMetadata,
 }
 
-fn register<T: TopicMessage>(
-    mcap: &mut mcap::Writer<BufWriter<File>>,
-    path: &Path,
-) -> Result<u16, LogError> {
+/// The MCAP writer while channels are registered, with the list of what was registered (the
+/// live view advertises exactly that list).
+struct Registry {
+    mcap: mcap::Writer<BufWriter<File>>,
+    /// (channel id, topic, schema name, schema bytes).
+    registered: Vec<(u16, &'static str, &'static str, Vec<u8>)>,
+}
+
+impl std::ops::Deref for Registry {
+    type Target = mcap::Writer<BufWriter<File>>;
+    fn deref(&self) -> &Self::Target {
+        &self.mcap
+    }
+}
+
+impl std::ops::DerefMut for Registry {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.mcap
+    }
+}
+
+/// Registers `T`'s schema (self-contained: [`inline_schema_for`](super::schema::inline_schema_for))
+/// and channel.
+fn register<T: TopicMessage>(registry: &mut Registry, path: &Path) -> Result<u16, LogError> {
     let mcap_err = |source| LogError::Mcap {
         path: path.to_owned(),
         source,
     };
-    let schema = schemars::schema_for!(T);
+    let schema = super::schema::inline_schema_for::<T>();
     let data = serde_json::to_vec(&schema).map_err(|source| LogError::Encode {
         path: path.to_owned(),
         topic: T::TOPIC,
         source,
     })?;
-    let schema_id = mcap
+    let schema_id = registry
         .add_schema(T::SCHEMA_NAME, "jsonschema", &data)
         .map_err(mcap_err)?;
-    mcap.add_channel(schema_id, T::TOPIC, "json", &BTreeMap::new())
-        .map_err(mcap_err)
+    let channel_id = registry
+        .add_channel(schema_id, T::TOPIC, "json", &BTreeMap::new())
+        .map_err(mcap_err)?;
+    registry
+        .registered
+        .push((channel_id, T::TOPIC, T::SCHEMA_NAME, data));
+    Ok(channel_id)
+}
+
+/// Advertises on the live view every channel registered in the file, by topic index.
+fn advertise(
+    live: &LiveServer,
+    registry: &Registry,
+    channels: &[Option<u16>],
+    path: &Path,
+) -> Result<LiveFeed, LogError> {
+    let mut feed = live.feed();
+    for (index, id) in channels.iter().enumerate() {
+        let Some(id) = id else { continue };
+        if let Some((_, topic, schema_name, data)) = registry.registered.iter().find(|r| r.0 == *id)
+        {
+            feed.add_channel(index, topic, schema_name, data)
+                .map_err(|source| LogError::Live {
+                    path: path.to_owned(),
+                    source,
+                })?;
+        }
+    }
+    Ok(feed)
 }
 
 impl FileState {
@@ -274,7 +372,7 @@ impl FileState {
             path: path.to_owned(),
             source,
         };
-        let mut mcap = WriteOptions::new()
+        let mcap = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             .compression_level(1)
             .compression_threads(0)
@@ -283,6 +381,10 @@ impl FileState {
             .library(concat!("precess/", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::with_capacity(256 * 1024, file))
             .map_err(mcap_err)?;
+        let mut mcap = Registry {
+            mcap,
+            registered: Vec::new(),
+        };
         let mut channels = [None; N_TOPICS];
         channels[0] = Some(register::<ActuationCommand>(&mut mcap, path)?);
         channels[1] = Some(register::<DacWrite>(&mut mcap, path)?);
@@ -299,10 +401,24 @@ impl FileState {
             metadata: options.metadata.clone(),
         })
         .map_err(mcap_err)?;
+        for a in &options.attachments {
+            mcap.attach(&mcap::Attachment {
+                log_time: 0,
+                create_time: 0,
+                name: a.name.clone(),
+                media_type: a.media_type.clone(),
+                data: std::borrow::Cow::Borrowed(&a.data),
+            })
+            .map_err(mcap_err)?;
+        }
         // Make the header, schemas, channels and config visible at once.
         mcap.flush().map_err(mcap_err)?;
+        let live = match &options.live {
+            Some(server) => Some(advertise(server, &mcap, &channels, path)?),
+            None => None,
+        };
         Ok(Self {
-            mcap,
+            mcap: mcap.mcap,
             path: path.to_owned(),
             channels,
             sequences: [0; N_TOPICS],
@@ -311,6 +427,8 @@ impl FileState {
             last_log_time_ns: 0,
             last_t_s: 0.0,
             dirty: false,
+            live,
+            pending_metadata: PendingMetadata::default(),
         })
     }
 
@@ -372,6 +490,9 @@ impl FileState {
         if let Err(e) = self.mcap.write_to_known_channel(&header, &self.buf) {
             return Err(self.mcap_err(e));
         }
+        if let Some(live) = &mut self.live {
+            live.offer(index, log_time, &self.buf);
+        }
         self.written += 1;
         self.dirty = true;
         self.last_log_time_ns = self.last_log_time_ns.max(log_time);
@@ -395,6 +516,47 @@ impl FileState {
         self.write(&rec)
     }
 
+    /// Writes the metadata records handed over by [`LogWriter::write_metadata`].
+    fn write_pending_metadata(&mut self) -> Result<(), LogError> {
+        let pending = match self.pending_metadata.lock() {
+            Ok(mut p) => std::mem::take(&mut *p),
+            Err(_) => Vec::new(),
+        };
+        for m in &pending {
+            if let Err(e) = self.mcap.write_metadata(m) {
+                return Err(self.mcap_err(e));
+            }
+            self.dirty = true;
+        }
+        Ok(())
+    }
+
+    /// The live view's counts as an `info` event (`live clients=… published=…`), written
+    /// before the file is finished.
+    fn write_live_stats(&mut self) -> Result<Option<LiveStats>, LogError> {
+        let Some(stats) = self.live.as_ref().map(LiveFeed::stats) else {
+            return Ok(None);
+        };
+        let rec = Record::Event {
+            log_time_ns: self.last_log_time_ns,
+            msg: EventRecord::new(
+                self.last_t_s,
+                EventKind::Info,
+                EventDetail::Text(format!(
+                    "live clients={} subscriptions={} published={} decimated={} \
+                     overflow_notices={}",
+                    stats.clients,
+                    stats.subscriptions,
+                    stats.published,
+                    stats.decimated,
+                    stats.overflow_notices
+                )),
+            ),
+        };
+        self.write(&rec)?;
+        Ok(Some(stats))
+    }
+
     fn flush(&mut self) -> Result<(), LogError> {
         if let Err(e) = self.mcap.flush() {
             return Err(self.mcap_err(e));
@@ -404,6 +566,10 @@ impl FileState {
     }
 
     fn finish(mut self) -> Result<LogStats, LogError> {
+        self.write_pending_metadata()?;
+        let live = self.write_live_stats()?;
+        // Close the live channels before the file: clients see them go.
+        self.live = None;
         if let Err(e) = self.mcap.finish() {
             return Err(self.mcap_err(e));
         }
@@ -422,6 +588,7 @@ impl FileState {
             records_written: self.written,
             records_dropped: 0,
             bytes,
+            live,
         })
     }
 }
@@ -441,6 +608,9 @@ fn run(
         // Read the requests before draining: whatever was queued before them is drained below.
         let stopping = shared.stop.load(Ordering::Acquire);
         let flush_ticket = shared.flush_requested.load(Ordering::Acquire);
+        if let Some(live) = &mut state.live {
+            live.tick();
+        }
         let mut popped = 0;
         while popped < BATCH {
             let Some(rec) = shared.queue.pop() else { break };
@@ -461,6 +631,7 @@ fn run(
             return state.finish();
         }
         if flush_due || flush_asked {
+            state.write_pending_metadata()?;
             state.flush()?;
             last_flush = Instant::now();
             if flush_asked {

@@ -122,6 +122,10 @@ pub fn log_line(i: u64) -> LogLine {
         level: "INFO".into(),
         target: "precess::test".into(),
         message: format!("line {i}"),
+        timestamp: precess::log::FoxgloveTime::from_ns(log_time(i)),
+        name: "precess/precess::test".into(),
+        file: String::new(),
+        line: 0,
     }
 }
 
