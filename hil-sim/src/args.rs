@@ -40,9 +40,20 @@ pub struct Args {
     /// Amplifier first-order lag time constant, ms (0: ideal amplifier).
     #[arg(long, default_value_t = 0.0)]
     pub lag_ms: f64,
+    /// Serve a Foxglove live view (WebSocket, read-only) of hil-sim's log on ADDR (default
+    /// 127.0.0.1:8766, beside the controller's 8765; `[live] hz` applies). Needs --log. Put it
+    /// after CONFIG, or write --live=ADDR.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, requires = "log")]
+    pub live: Option<Option<String>>,
+    /// Allow --live on a non-loopback address (anyone who can reach it sees the run).
+    #[arg(long, requires = "live")]
+    pub live_bind_any: bool,
     /// The run configuration the controller uses (shell, calibration, CANopen settings).
     pub config: PathBuf,
 }
+
+/// Default address of `hil-sim --live`.
+pub const DEFAULT_LIVE_BIND: &str = "127.0.0.1:8766";
 
 impl Args {
     /// Checks the numeric options.

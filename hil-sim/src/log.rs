@@ -8,8 +8,8 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use precess::config::{BackendKind, Config};
 use precess::log::messages::EventKind;
 use precess::log::{
-    ActuationCommand, DacWrite, EventDetail, LogOptions, LogSender, LogWriter, Record, ShellState,
-    WriteResult,
+    ActuationCommand, DacWrite, EventDetail, LiveServer, LogOptions, LogSender, LogWriter, Record,
+    ShellState, WriteResult,
 };
 
 use crate::args::Failure;
@@ -27,20 +27,26 @@ fn secs(now_ns: u64) -> f64 {
 }
 
 impl SimLog {
-    /// Creates the file at `path` (with the configuration as metadata), if given. Times
-    /// passed to the other methods count from now.
+    /// Creates the file at `path` (with the configuration as metadata), if given, feeding the
+    /// live view `live` if any. Times passed to the other methods count from now.
     ///
     /// # Errors
     /// [`Failure::Runtime`] if the file cannot be created.
-    pub fn open(path: Option<&Path>, cfg: &Config) -> Result<Self, Failure> {
+    pub fn open(
+        path: Option<&Path>,
+        cfg: &Config,
+        live: Option<LiveServer>,
+    ) -> Result<Self, Failure> {
         let log = match path {
             Some(p) => {
                 let toml = cfg
                     .to_toml_string()
                     .map_err(|e| Failure::Runtime(e.to_string()))?;
                 let json = cfg.to_json().map_err(|e| Failure::Runtime(e.to_string()))?;
+                let mut options = LogOptions::default().with_config(toml, json);
+                options.live = live;
                 Some(
-                    LogWriter::create(p, LogOptions::default().with_config(toml, json))
+                    LogWriter::create(p, options)
                         .map_err(|e| Failure::Runtime(format!("log {}: {e}", p.display())))?,
                 )
             }

@@ -32,6 +32,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use clap::Parser;
 use precess::backend::transport::{SerialIo, SocketCanLink};
 use precess::config::{BackendKind, Config, calibration_from};
+use precess::log::LiveServer;
+use precess::log::live;
 use precess::log::messages::EventKind;
 use precess::wire::calibration::Calibration;
 use precess::wire::canopen::NodeId;
@@ -123,6 +125,34 @@ fn open_wire(
     Ok((Port::Bytes(io), far))
 }
 
+/// Binds the live view if `--live` was given (before anything is printed: a port in use is
+/// exit 2 naming it).
+fn start_live(a: &Args, cfg: &Config) -> Result<Option<LiveServer>, Failure> {
+    let Some(addr) = &a.live else {
+        return Ok(None);
+    };
+    let bad = |e: live::LiveError| Failure::BadInput(format!("--live: {e}"));
+    let bind = live::parse_bind(addr.as_deref().unwrap_or(args::DEFAULT_LIVE_BIND)).map_err(bad)?;
+    let exposed = live::check_exposure(bind, a.live_bind_any).map_err(bad)?;
+    let server = LiveServer::start(&live::LiveOptions {
+        bind,
+        hz: cfg.live.hz,
+        name: "hil-sim".to_owned(),
+    })
+    .map_err(|e| match e {
+        live::LiveError::Start { .. } => Failure::Runtime(format!("--live: {e}")),
+        e => bad(e),
+    })?;
+    if exposed {
+        eprintln!(
+            "hil-sim: warning: the live view listens on {} (not loopback): anyone who can \
+             reach this machine can watch (read-only)",
+            server.local_addr()
+        );
+    }
+    Ok(Some(server))
+}
+
 fn run(a: Args) -> Result<(), Failure> {
     let cfg = Config::load(&a.config).map_err(|e| Failure::BadInput(e.to_string()))?;
     let bad = |m: String| Failure::BadInput(format!("{}: {m}", a.config.display()));
@@ -149,8 +179,13 @@ fn run(a: Args) -> Result<(), Failure> {
         libc::signal(libc::SIGPIPE, libc::SIG_IGN);
     }
 
+    precess::log::live::install_stderr_subscriber();
+    let live = start_live(&a, &cfg)?;
     let (port, far) = open_wire(&a, &cfg, protocol, (node, heartbeat_ms), cal)?;
-    let log = log::SimLog::open(a.log.as_deref(), &cfg)?;
+    if let Some(server) = &live {
+        say(&format!("live {}", server.url()));
+    }
+    let log = log::SimLog::open(a.log.as_deref(), &cfg, live.clone())?;
     let plant = Plant::new(cal, shell, &act, cfg.sim_fidelity(), a.lag_ms);
     let session = Session::new(port, far, plant, log);
     session.event(
@@ -167,5 +202,9 @@ fn run(a: Args) -> Result<(), Failure> {
         },
         2 * heartbeat_ms
     );
-    session.run(&STOP, a.feedback_hz)
+    let result = session.run(&STOP, a.feedback_hz);
+    if let Some(server) = &live {
+        server.stop();
+    }
+    result
 }

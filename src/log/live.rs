@@ -113,8 +113,10 @@ pub fn parse_bind(text: &str) -> Result<SocketAddr, LiveError> {
     if let Ok(addr) = text.parse::<SocketAddr>() {
         return Ok(addr);
     }
+    const EXPECTED: &str = "expected IP:PORT, e.g. 127.0.0.1:8765 (a path here? put CONFIG \
+                            before --live, or write --live=ADDR)";
     let Some((host, port)) = text.rsplit_once(':') else {
-        return Err(bad("expected IP:PORT, e.g. 127.0.0.1:8765"));
+        return Err(bad(EXPECTED));
     };
     let port: u16 = port
         .parse()
@@ -127,10 +129,7 @@ pub fn parse_bind(text: &str) -> Result<SocketAddr, LiveError> {
         Ok(mut addrs) => addrs
             .next()
             .ok_or_else(|| bad("the host name resolves to no address")),
-        Err(_) => Err(bad(
-            "expected IP:PORT, e.g. 127.0.0.1:8765 (a path here? put CONFIG before --live, or \
-             write --live=ADDR)",
-        )),
+        Err(_) => Err(bad(EXPECTED)),
     }
 }
 
@@ -215,6 +214,21 @@ impl<S: Subscriber> Layer<S> for LiveOverflowLayer {
             OVERFLOW_NOTICES.fetch_add(1, Ordering::Relaxed);
         }
     }
+}
+
+/// For tools without a subscriber of their own (`hil-sim`): warnings and errors on stderr
+/// (the server's among them) and the [`LiveOverflowLayer`]. Does nothing if a global
+/// subscriber is already set.
+pub fn install_stderr_subscriber() {
+    use tracing_subscriber::layer::SubscriberExt;
+    let stderr = tracing_subscriber::fmt::layer()
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .with_filter(tracing_subscriber::filter::LevelFilter::WARN);
+    let subscriber = tracing_subscriber::registry()
+        .with(LiveOverflowLayer)
+        .with(stderr);
+    let _ = tracing::subscriber::set_global_default(subscriber);
 }
 
 struct Listener {

@@ -65,11 +65,17 @@ pub struct HilSim {
 impl HilSim {
     /// Starts `hil-sim --pty --protocol P [--log LOG] CONFIG`.
     pub fn start(protocol: &str, config: &str, log: Option<&Path>) -> Self {
+        Self::start_with(protocol, config, log, &[])
+    }
+
+    /// Starts `hil-sim --pty --protocol P [--log LOG] EXTRA... CONFIG`.
+    pub fn start_with(protocol: &str, config: &str, log: Option<&Path>, extra: &[&str]) -> Self {
         let mut cmd = Command::new(hil_sim_bin());
         cmd.args(["--pty", "--protocol", protocol]);
         if let Some(l) = log {
             cmd.arg("--log").arg(l);
         }
+        cmd.args(extra);
         cmd.arg(config)
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .stdout(Stdio::piped())
