@@ -1,5 +1,6 @@
-//! The CiA 401 analog-output module: NMT, the start-up SDOs, RPDO2 and the consumer
-//! heartbeat watch that drops the outputs to the error value.
+//! The CiA 401 analog-output module: NMT, the start-up SDOs, SDO reads of its object
+//! dictionary (`canopen_od`, described by `config/precess-cia401.eds`), RPDO2 and the
+//! consumer heartbeat watch that drops the outputs to the error value.
 
 use super::{PeerEvent, SafeReason, clamp_codes};
 use crate::wire::calibration::{Calibration, Channel};
@@ -74,6 +75,16 @@ impl CanOpenNode {
         self.tripped
     }
 
+    /// The error value per channel (0x6444 sub 1..3).
+    pub fn error_value(&self) -> [i32; 3] {
+        self.error_value
+    }
+
+    /// The error mode per channel (0x6443 sub 1..3; 1 = apply the error value).
+    pub fn error_mode(&self) -> [u8; 3] {
+        self.error_mode
+    }
+
     /// The consumer heartbeat (producer node, time ms), once configured.
     pub fn consumer_heartbeat(&self) -> Option<(u8, u16)> {
         self.consumer
@@ -129,6 +140,47 @@ impl CanOpenNode {
                         accepted: ok,
                     },
                 )
+            }
+            // Uploads (reads) from the object dictionary (`canopen_od`, the EDS's objects).
+            SdoRequest::Other {
+                command,
+                index,
+                subindex,
+                ..
+            } if super::canopen_od::is_upload_request(command) => {
+                match super::canopen_od::upload(self, index, subindex) {
+                    Ok(data) => {
+                        let mut bytes = [0u8; 4];
+                        bytes[..data.as_bytes().len()].copy_from_slice(data.as_bytes());
+                        (
+                            SdoResponse::Other {
+                                command: super::canopen_od::upload_command(&data),
+                                index,
+                                subindex,
+                                data: bytes,
+                            },
+                            PeerEvent::Sdo {
+                                index,
+                                subindex,
+                                value: data.as_u32(),
+                                accepted: true,
+                            },
+                        )
+                    }
+                    Err(code) => (
+                        SdoResponse::Abort {
+                            index,
+                            subindex,
+                            code,
+                        },
+                        PeerEvent::Sdo {
+                            index,
+                            subindex,
+                            value: 0,
+                            accepted: false,
+                        },
+                    ),
+                }
             }
             SdoRequest::Other {
                 index, subindex, ..

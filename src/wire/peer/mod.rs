@@ -6,6 +6,7 @@
 //! nanoseconds of any monotonic clock. The same codecs as the controller's backends.
 
 mod canopen_node;
+pub mod canopen_od;
 mod serial_bridge;
 mod slcan_adapter;
 
