@@ -8,6 +8,9 @@
 //                                               unsubscribe, reconnect
 //   node client.mjs stall URL SECONDS           subscribe to everything, then stop reading
 //                                               the socket for SECONDS (a stalled client)
+//   node client.mjs watch URL SECONDS           (benches/live_view.sh) wait up to 10 s for
+//                                               the server, subscribe to everything, read
+//                                               until the server goes or SECONDS pass
 //
 // TOPICS: comma-separated topics that must be advertised; the first is the one subscribed to
 // after reconnecting. Prints one JSON object on stdout.
@@ -228,11 +231,45 @@ async function stall(url, seconds) {
   return { received_before_pause: pausedAt };
 }
 
+async function watch(url, seconds) {
+  const end = Date.now() + 10000;
+  let s;
+  for (;;) {
+    try {
+      s = await connect(url);
+      break;
+    } catch (e) {
+      if (Date.now() > end) fail(`watch: ${e}`);
+      await sleep(20);
+    }
+  }
+  let received = 0;
+  const subscribed = new Set();
+  const subscribeAll = () => {
+    for (const ch of s.channels.values()) {
+      if (!subscribed.has(ch.id)) {
+        subscribed.add(ch.id);
+        s.client.subscribe(ch.id);
+      }
+    }
+  };
+  s.client.on("advertise", subscribeAll);
+  s.client.on("message", () => received++);
+  subscribeAll();
+  let closed = false;
+  s.client.on("close", () => (closed = true));
+  const stop = Date.now() + seconds * 1000;
+  while (!closed && Date.now() < stop) await sleep(50);
+  return { received, channels: subscribed.size };
+}
+
 const [mode, url, ...rest] = process.argv.slice(2);
 try {
   let out;
   if (mode === "full") {
     out = await full(url, rest[0].split(",").filter(Boolean), Number(rest[1]));
+  } else if (mode === "watch") {
+    out = await watch(url, Number(rest[0]));
   } else if (mode === "stall") {
     out = await stall(url, Number(rest[0]));
   } else {
