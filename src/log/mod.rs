@@ -21,6 +21,7 @@
 //! # Ok::<(), precess::log::LogError>(())
 //! ```
 
+mod channels;
 mod error;
 pub mod live;
 mod log_level;
