@@ -10,7 +10,7 @@
 # Environment:
 #   PRECESS     precess binary (default target/release/precess; `cargo build --release`)
 #   ROUNDS      pairs of runs per mode (default 3); the medians are reported
-#   VIRTUAL_S   simulated seconds of the virtual-time runs (default 1200 = 1.2 M ticks)
+#   CYCLES      waveform cycles of the virtual-time runs (default 20: 1.2 M ticks at 1 kHz)
 #   REAL_S      seconds of the real-time runs (default 20)
 #   OUT_DIR     where the logs and JSON summaries go (default: a new temporary directory)
 # Needs node and npm (tests/live/setup.sh installs the client under target/live-client).
@@ -18,21 +18,28 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PRECESS=${PRECESS:-target/release/precess}
 ROUNDS=${ROUNDS:-3}
-VIRTUAL_S=${VIRTUAL_S:-1200}
+CYCLES=${CYCLES:-20}
 REAL_S=${REAL_S:-20}
 OUT_DIR=${OUT_DIR:-$(mktemp -d)}
+mkdir -p "$OUT_DIR"
 PORT=${PORT:-18765}
 [ -x "$PRECESS" ] || { echo "build first: cargo build --release ($PRECESS missing)" >&2; exit 2; }
 client_dir=$(bash tests/live/setup.sh | tail -1)
+# The default job, longer (virtual time) or the same (real time, --duration REAL_S).
+long="$OUT_DIR/long.toml"
+printf 'include = "%s"\n[waveform]\ncycles = %s\n' "$PWD/config/sim.toml" "$CYCLES" > "$long"
 
 # run MODE(virtual|real) LIVE(0|1) N -> JSON summary in $OUT_DIR/MODE-LIVE-N.json
 run() {
   local mode=$1 live=$2 n=$3 out="$OUT_DIR/$1-$2-$3"
-  local args=(run config/sim.toml --json --log "$out.mcap")
-  if [ "$mode" = virtual ]; then args+=(--virtual-time --duration "$VIRTUAL_S"); else args+=(--duration "$REAL_S"); fi
+  local args=(run --json --log "$out.mcap")
+  if [ "$mode" = virtual ]; then args+=("$long" --virtual-time); else args+=(config/sim.toml --duration "$REAL_S"); fi
   if [ "$live" = 1 ]; then
-    node "$client_dir/client.mjs" watch "ws://127.0.0.1:$PORT" $((REAL_S + 60)) > "$out.client.json" &
+    # The client starts first (node's own start-up must not land in the measurement) and
+    # connects as soon as the server listens.
+    node "$client_dir/client.mjs" watch "ws://127.0.0.1:$PORT" $((REAL_S + 120)) > "$out.client.json" &
     local client=$!
+    sleep 1
     "$PRECESS" "${args[@]}" --live="127.0.0.1:$PORT" -q > "$out.json"
     wait "$client"
   else

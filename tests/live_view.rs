@@ -503,3 +503,33 @@ fn non_loopback_needs_live_bind_any_and_warns() {
         "{err}"
     );
 }
+
+#[test]
+fn hil_sim_live_needs_a_log_and_a_free_port() {
+    let bin = common::hil::hil_sim_bin();
+    let out = Command::new(&bin)
+        .args(["--pty", "--live=127.0.0.1:0", "config/hil-serial.toml"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--log"));
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    let dir = scratch("hil-port");
+    let out = Command::new(&bin)
+        .args(["--pty", "--log"])
+        .arg(dir.join("sim.mcap"))
+        .arg(format!("--live={addr}"))
+        .arg("config/hil-serial.toml")
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(&addr), "{err}");
+    assert!(
+        out.stdout.is_empty(),
+        "no pseudo-terminal path before the error"
+    );
+}
