@@ -199,21 +199,31 @@ impl LogWriter {
         Ok(())
     }
 
-    /// Writes a metadata record `name` (e.g. `run`: what ran, where, with which real-time
-    /// settings) and waits until it is in the file ([`flush`](Self::flush)). Not for the tick
-    /// thread: it waits.
+    /// Hands a metadata record `name` (e.g. `run`: what ran, where, with which real-time
+    /// settings) to the writer thread, which writes it next (within a millisecond when idle).
+    /// Does not wait, so it can come between a backend's start-up and the first tick
+    /// (a watchdog may be running); [`flush`](Self::flush) waits until it is in the file.
+    /// Takes a lock: not for the tick thread.
     pub fn write_metadata(
         &self,
         name: impl Into<String>,
         metadata: BTreeMap<String, String>,
     ) -> Result<(), LogError> {
+        if self.shared.closed.load(Ordering::Acquire) {
+            return Err(LogError::WriterStopped {
+                path: self.path.clone(),
+            });
+        }
         if let Ok(mut pending) = self.pending_metadata.lock() {
             pending.push(Metadata {
                 name: name.into(),
                 metadata,
             });
         }
-        self.flush()
+        if let Some(t) = &self.thread {
+            t.thread().unpark();
+        }
+        Ok(())
     }
 
     /// Stops the writer after it has drained the queue, writes a final `dropped_records`
@@ -448,11 +458,17 @@ impl FileState {
         self.write(&rec)
     }
 
-    /// Writes the metadata records handed over by [`LogWriter::write_metadata`].
-    fn write_pending_metadata(&mut self) -> Result<(), LogError> {
-        let pending = match self.pending_metadata.lock() {
-            Ok(mut p) => std::mem::take(&mut *p),
-            Err(_) => Vec::new(),
+    /// Writes the metadata records handed over by [`LogWriter::write_metadata`] (a `try_lock`
+    /// and an emptiness check when there are none; `wait`: take the lock even if contended).
+    fn write_pending_metadata(&mut self, wait: bool) -> Result<(), LogError> {
+        let locked = if wait {
+            self.pending_metadata.lock().ok()
+        } else {
+            self.pending_metadata.try_lock().ok()
+        };
+        let pending = match locked {
+            Some(mut p) if !p.is_empty() => std::mem::take(&mut *p),
+            _ => return Ok(()),
         };
         for m in &pending {
             if let Err(e) = self.mcap.write_metadata(m) {
@@ -498,7 +514,7 @@ impl FileState {
     }
 
     fn finish(mut self) -> Result<LogStats, LogError> {
-        self.write_pending_metadata()?;
+        self.write_pending_metadata(true)?;
         let live = self.write_live_stats()?;
         // Close the live channels before the file: clients see them go.
         self.live = None;
@@ -543,6 +559,7 @@ fn run(
         if let Some(live) = &mut state.live {
             live.tick();
         }
+        state.write_pending_metadata(false)?;
         let mut popped = 0;
         while popped < BATCH {
             let Some(rec) = shared.queue.pop() else { break };
@@ -563,7 +580,6 @@ fn run(
             return state.finish();
         }
         if flush_due || flush_asked {
-            state.write_pending_metadata()?;
             state.flush()?;
             last_flush = Instant::now();
             if flush_asked {
