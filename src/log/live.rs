@@ -396,6 +396,7 @@ impl LiveServer {
             channels: Vec::new(),
             period: Duration::from_secs_f64(1.0 / self.inner.hz),
             now: Instant::now(),
+            decimated: 0,
         }
     }
 }
@@ -426,6 +427,9 @@ pub(crate) struct LiveFeed {
     period: Duration,
     /// Wall-clock time of the current batch ([`tick`](Self::tick)).
     now: Instant,
+    /// Decimated since the last [`tick`](Self::tick) (added to the shared counter there, not
+    /// per record).
+    decimated: u64,
 }
 
 impl LiveFeed {
@@ -461,6 +465,15 @@ impl LiveFeed {
     /// Reads the wall clock once for the records that follow (once per writer batch).
     pub(crate) fn tick(&mut self) {
         self.now = Instant::now();
+        self.publish_counts();
+    }
+
+    fn publish_counts(&mut self) {
+        if self.decimated > 0 {
+            let c = &self.server.inner.counters;
+            c.decimated.fetch_add(self.decimated, Ordering::Relaxed);
+            self.decimated = 0;
+        }
     }
 
     /// Offers the JSON `data` just written for topic `index` at `log_time_ns`. Never waits:
@@ -472,10 +485,9 @@ impl LiveFeed {
         if !ch.channel.has_sinks() {
             return;
         }
-        let counters = &self.server.inner.counters;
         if ch.decimated {
             if self.now < ch.next_due {
-                counters.decimated.fetch_add(1, Ordering::Relaxed);
+                self.decimated += 1;
                 return;
             }
             ch.next_due += self.period;
@@ -489,11 +501,13 @@ impl LiveFeed {
                 log_time: Some(log_time_ns),
             },
         );
+        let counters = &self.server.inner.counters;
         counters.published.fetch_add(1, Ordering::Relaxed);
     }
 
     /// What the server did so far.
-    pub(crate) fn stats(&self) -> LiveStats {
+    pub(crate) fn stats(&mut self) -> LiveStats {
+        self.publish_counts();
         self.server.stats()
     }
 }

@@ -482,7 +482,7 @@ impl FileState {
     /// The live view's counts as an `info` event (`live clients=… published=…`), written
     /// before the file is finished.
     fn write_live_stats(&mut self) -> Result<Option<LiveStats>, LogError> {
-        let Some(stats) = self.live.as_ref().map(LiveFeed::stats) else {
+        let Some(stats) = self.live.as_mut().map(LiveFeed::stats) else {
             return Ok(None);
         };
         let rec = Record::Event {
