@@ -386,3 +386,178 @@ fn amplitudes_exactly_at_thresholds() {
         );
     }
 }
+
+/// Roots of the second of eq:kmtheta by a dense scan + bisection on [off, off + 2π) (the
+/// window starts off the roots θ = 0, π that uniaxial targets put exactly on a sample).
+fn scan_roots_offset(a: f64, b: f64, kk: [f64; 3], n: usize, off: f64) -> Vec<f64> {
+    let f = |t: f64| r::kmtheta_residual(a, b, kk, t + off);
+    let mut out = Vec::new();
+    let (mut ta, mut fa) = (0.0, f(0.0));
+    for i in 1..=n {
+        let tb = TAU * i as f64 / n as f64;
+        let fb = f(tb);
+        if (fa < 0.0) != (fb < 0.0) {
+            let (mut lo, mut hi) = (ta, tb);
+            for _ in 0..200 {
+                let m = 0.5 * (lo + hi);
+                if m <= lo || m >= hi {
+                    break;
+                }
+                if (f(m) < 0.0) == (fa < 0.0) {
+                    lo = m
+                } else {
+                    hi = m
+                }
+            }
+            out.push((0.5 * (lo + hi) + off).rem_euclid(TAU));
+        }
+        ta = tb;
+        fa = fb;
+    }
+    out
+}
+
+/// Reference κm of the first of eq:kmtheta (linear in κ̄: no overflow at any scale).
+fn ref_kappa_m(a: f64, b: f64, kk: [f64; 3], theta: f64) -> f64 {
+    let (s, c) = theta.sin_cos();
+    (kk[0] + a * kk[1] * c + b * kk[2] * s) / (1.0 + a * a * c * c + b * b * s * s)
+}
+
+/// |k̄| from 1e−300 to 1e300 per component and at mixed scales (one component 1e−300,
+/// another 1; 1e300 beside 1e−300; the smallest normal double; near the largest): θ against
+/// a dense scan of the paper's equation at the actual scale (linear in κ̄, so the scan needs no
+/// normalisation), stability against the reference U'' of κ̄ normalised here in the test, κm
+/// and k against eq:kmtheta/eq:phitheta, the energy against the reference where it is a
+/// finite double. Before the fix, 1e154 reported "neutral" and 1e−170 four unstable roots.
+#[test]
+fn scale_extremes_per_component_and_mixed() {
+    let (nu, beta, alpha) = (0.31, 0.9, 1.07);
+    let m = Material::new(nu, beta, alpha).unwrap();
+    let (a, b) = r::semi_axes(nu, beta, alpha);
+    let (sb, qb) = (beta.sqrt(), beta.powf(0.25));
+    let shapes = [
+        [3.1, 3.4, -0.2],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [1.0, -0.7, 0.3],
+    ];
+    let mut cases: Vec<[f64; 3]> = Vec::new();
+    for e in (-300..=300).step_by(20) {
+        let s = 10f64.powi(e);
+        for sh in shapes {
+            cases.push(sh.map(|x| x * s));
+        }
+        // One component at this scale, the others at 1.
+        cases.push([s, 1.0, 0.5]);
+        cases.push([1.0, 1.0, s]);
+    }
+    cases.extend([
+        [1e-300, 1.0, 0.3],
+        [1.0, 1e-300, 1e-300],
+        [1e-300, 1e-300, 1.0],
+        [1e300, 1e-300, 2e299],
+        [1e-300, 3e300, -1e300],
+        [
+            f64::MIN_POSITIVE,
+            2.0 * f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+        ],
+        [1e307, 1.1e307, -2e306],
+    ]);
+    for kb in cases {
+        let e = equilibria(m, kb).unwrap();
+        let kk = r::kappa_of(nu, beta, alpha, kb);
+        let smax = kk.iter().fold(0.0f64, |x, y| x.max(y.abs()));
+        let kk_n = kk.map(|x| x / smax);
+        let reference = scan_roots_offset(a, b, kk, 20_000, 0.123_456_7);
+        assert!(!e.is_neutral(), "{kb:?} reported neutral");
+        assert_eq!(
+            e.as_slice().len(),
+            reference.len(),
+            "{kb:?}: {:?} vs {reference:?}",
+            thetas(&e)
+        );
+        for t in &reference {
+            let q = e
+                .as_slice()
+                .iter()
+                .find(|q| r::angle_dist(q.theta, *t) < 1e-9)
+                .unwrap_or_else(|| panic!("{kb:?}: root {t} missed: {:?}", thetas(&e)));
+            let d2 = r::d2_energy(a, b, kk_n, q.theta, 1e-4);
+            if d2.abs() > 1e-6 {
+                assert_eq!(q.stable, d2 > 0.0, "{kb:?}: stability at {}", q.theta);
+            }
+            let km = ref_kappa_m(a, b, kk_n, q.theta) * smax;
+            assert!(
+                (q.kappa_m - km).abs() <= 1e-12 * smax,
+                "{kb:?}: κm {} vs {km}",
+                q.kappa_m
+            );
+            let k = km * (1.0 + sb + q.theta.cos() * (1.0 - sb)) / (qb * (sb + nu).sqrt());
+            assert!(
+                (q.k - k).abs() <= 1e-12 * smax * 3.0,
+                "{kb:?}: k {} vs {k}",
+                q.k
+            );
+            assert!(q.phi.is_finite() && q.k_voigt.iter().all(|x| x.is_finite()));
+            let u_ref = r::energy(a, b, kk_n, q.theta) * smax * smax;
+            assert!(!q.energy.is_nan());
+            if u_ref.is_finite() {
+                assert!(
+                    (q.energy - u_ref).abs() <= 1e-12 * smax * smax,
+                    "{kb:?}: U {} vs {u_ref}",
+                    q.energy
+                );
+            } else {
+                assert!(q.energy.is_infinite(), "{kb:?}: U {}", q.energy);
+            }
+        }
+        assert!(
+            e.as_slice().iter().any(|q| q.stable),
+            "{kb:?}: no stable root"
+        );
+    }
+}
+
+/// The tracker at extreme scales: one cardioid cycle of k̄(t)·s for s = 2^±990 and 1e±300
+/// follows the same θ path, with the same snaps, as at s = 1 (θ is scale invariant; the
+/// path at s = 1 is checked against the independent gradient flow in
+/// `thresholds_bracketed_by_independent_gradient_flow` and `tests/model_tracker.rs`).
+#[test]
+fn tracker_at_extreme_scales() {
+    use precess::model::tracker::QuasiStaticTracker;
+    let shell = ShellParams::paper();
+    let ca = CardioidActuation::new(&shell, &ActuatorParams::paper());
+    let run = |s: f64| {
+        let mut tr =
+            QuasiStaticTracker::at_global_minimum(ca.cone, ca.kbar(1000.0, 0.0).map(|x| x * s));
+        let mut path = vec![tr.theta_unwrapped()];
+        let mut snaps = 0;
+        for i in 1..=2000 {
+            let out = tr.step(ca.kbar(1000.0, TAU * i as f64 / 2000.0).map(|x| x * s));
+            snaps += out.snap_count;
+            path.push(out.theta_unwrapped);
+        }
+        (path, snaps)
+    };
+    let (base, base_snaps) = run(1.0);
+    assert_eq!(base_snaps, 2);
+    for s in [
+        2f64.powi(-990),
+        2f64.powi(990),
+        1e-300,
+        1e300,
+        1e-170,
+        1e154,
+    ] {
+        let (path, snaps) = run(s);
+        assert_eq!(snaps, base_snaps, "scale {s}");
+        let err = path
+            .iter()
+            .zip(&base)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(err < 1e-12, "scale {s}: θ path differs by {err}");
+    }
+}

@@ -106,3 +106,37 @@ proptest! {
         let _ = equilibria_of(&cone, &pot);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases() / 3, ..ProptestConfig::default() })]
+
+    /// Scale safety: θ and stability invariant under k̄ → s k̄ for s = 10^e, e ∈ [−300, 300],
+    /// and bit-for-bit invariant (θ, stability; κm, k, k_voigt exactly scaled) for s a power
+    /// of two in [2^−990, 2^990], where the normalisation by a power of two is exact.
+    #[test]
+    fn theta_scale_invariant_extreme((nu, beta, alpha) in material(), kb in kbar(), exp in -300.0f64..300.0, e2 in -990i32..990) {
+        let m = Material::new(nu, beta, alpha).unwrap();
+        let base = equilibria(m, kb).unwrap();
+        let cone = Cone::new(m);
+        let pot = Potential::from_voigt(&cone, kb);
+        prop_assume!(pot.root_discriminant().abs() > 1e-9);
+        let s = 10f64.powf(exp);
+        let scaled = equilibria(m, kb.map(|x| x * s)).unwrap();
+        prop_assert_eq!(base.is_neutral(), scaled.is_neutral());
+        prop_assert_eq!(base.as_slice().len(), scaled.as_slice().len());
+        for (x, y) in base.as_slice().iter().zip(scaled.as_slice()) {
+            prop_assert!(r::angle_dist(x.theta, y.theta) < 1e-9, "{} vs {}", x.theta, y.theta);
+            prop_assert_eq!(x.stable, y.stable);
+            prop_assert!(y.kappa_m.is_finite() && y.k.is_finite() && !y.energy.is_nan());
+        }
+        let p2 = 2f64.powi(e2);
+        let exact = equilibria(m, kb.map(|x| x * p2)).unwrap();
+        prop_assert_eq!(base.as_slice().len(), exact.as_slice().len());
+        for (x, y) in base.as_slice().iter().zip(exact.as_slice()) {
+            prop_assert_eq!(x.theta.to_bits(), y.theta.to_bits());
+            prop_assert_eq!(x.stable, y.stable);
+            prop_assert_eq!((x.kappa_m * p2).to_bits(), y.kappa_m.to_bits());
+            prop_assert_eq!((x.k * p2).to_bits(), y.k.to_bits());
+        }
+    }
+}

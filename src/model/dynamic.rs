@@ -170,7 +170,7 @@ impl DynamicShell {
             .global_minimum()
             .map(|e| e.d2u)
             .unwrap_or(0.0)
-            .max(1e-3 * pot.norm_sq);
+            .max(1e-3 * pot.norm_sq * pot.scale * pot.scale);
         let stiffness = 2.0 * shell.bending_stiffness_nm3 * d2;
         me.damping = 2.0 * damping_ratio * (me.inertia(theta, &pot) * stiffness).sqrt();
         me

@@ -21,20 +21,45 @@
 use super::cone::Cone;
 
 /// U(θ) for one target curvature κ̄: coefficients precomputed, evaluations cheap.
+///
+/// **Scale safety.** κ̄ is stored divided by a power of two `scale` close to its largest
+/// component (exact: no rounding), so every internal quantity is O(1) whatever |κ̄| is, from
+/// the smallest normal double to the largest; results are scaled back on the way out
+/// (κm by `scale`, U and its derivatives by `scale²`). Because the scale is a power of two,
+/// results for ordinary |κ̄| are bit-for-bit those of the unnormalised formulas. The
+/// `*_unit` methods give the normalised values (`U/scale²`), which never overflow or
+/// underflow: solvers decide signs (stability, descent direction) on those.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Potential {
-    /// Target curvature κ̄ in cone coordinates.
+    /// Target curvature κ̄ in cone coordinates, divided by `scale`.
     pub kappa_bar: [f64; 3],
+    /// The power of two κ̄ was divided by (1 for κ̄ = 0).
+    pub scale: f64,
     a: f64,
     b: f64,
-    /// G coefficient of cos θ.
+    /// G coefficient of cos θ (of the normalised κ̄).
     pub p: f64,
-    /// G coefficient of −sin θ.
+    /// G coefficient of −sin θ (of the normalised κ̄).
     pub r: f64,
-    /// G coefficient of sin θ cos θ.
+    /// G coefficient of sin θ cos θ (of the normalised κ̄).
     pub s: f64,
-    /// ‖κ̄‖², the energy scale.
+    /// ‖κ̄‖²/scale², the normalised energy scale.
     pub norm_sq: f64,
+}
+
+/// The power of two nearest below `m` (finite, > 0), or 1 for 0 and non-finite `m`: dividing
+/// by it is exact, and brings `m` into [1, 2).
+pub fn power_of_two_scale(m: f64) -> f64 {
+    if !(m.is_finite() && m > 0.0) {
+        return 1.0;
+    }
+    let exp = ((m.to_bits() >> 52) & 0x7ff) as i32;
+    if exp == 0 {
+        // Subnormal: 2^(e − 1074) with e the position of the leading bit.
+        let lead = 63 - m.to_bits().leading_zeros() as i32;
+        return f64::from_bits(1u64 << lead);
+    }
+    f64::from_bits((exp as u64) << 52)
 }
 
 /// Values of the potential and its first two derivatives at one θ.
@@ -55,10 +80,35 @@ pub struct Eval {
 impl Potential {
     /// The potential of target κ̄ (cone coordinates) on `cone`.
     pub fn new(cone: &Cone, kappa_bar: [f64; 3]) -> Self {
+        let m = kappa_bar[0]
+            .abs()
+            .max(kappa_bar[1].abs())
+            .max(kappa_bar[2].abs());
+        let scale = power_of_two_scale(m);
+        Self::normalised(cone, kappa_bar.map(|x| x / scale), scale)
+    }
+
+    /// The potential of a Voigt target curvature k̄ (normalised before the change of
+    /// coordinates, so that no intermediate overflows or turns subnormal).
+    pub fn from_voigt(cone: &Cone, kbar_voigt: [f64; 3]) -> Self {
+        let m = kbar_voigt[0]
+            .abs()
+            .max(kbar_voigt[1].abs())
+            .max(kbar_voigt[2].abs());
+        let scale = power_of_two_scale(m);
+        Self::normalised(
+            cone,
+            cone.voigt_to_kappa(kbar_voigt.map(|x| x / scale)),
+            scale,
+        )
+    }
+
+    fn normalised(cone: &Cone, kappa_bar: [f64; 3], scale: f64) -> Self {
         let (a, b) = (cone.a, cone.b);
         let [km, kd, kt] = kappa_bar;
         Self {
             kappa_bar,
+            scale,
             a,
             b,
             p: 2.0 * b * (1.0 + a * a) * kt,
@@ -68,12 +118,13 @@ impl Potential {
         }
     }
 
-    /// The potential of a Voigt target curvature k̄.
-    pub fn from_voigt(cone: &Cone, kbar_voigt: [f64; 3]) -> Self {
-        Self::new(cone, cone.voigt_to_kappa(kbar_voigt))
+    /// The target κ̄ in cone coordinates (physical units; may overflow only if κ̄ itself
+    /// was near the largest double).
+    pub fn kappa_bar_physical(&self) -> [f64; 3] {
+        self.kappa_bar.map(|x| x * self.scale)
     }
 
-    /// Natural magnitude of the G coefficients for this ‖κ̄‖ (used for scale-aware tolerances).
+    /// Natural magnitude of the (normalised) G coefficients, for scale-aware tolerances.
     pub fn g_scale(&self) -> f64 {
         let (a, b) = (self.a, self.b);
         2.0 * (b * (1.0 + a * a))
@@ -82,7 +133,7 @@ impl Potential {
             * self.norm_sq.sqrt()
     }
 
-    /// N(θ) and Q(θ) from sin θ and cos θ.
+    /// N(θ) and Q(θ) from sin θ and cos θ (N of the normalised κ̄).
     #[inline]
     fn nq(&self, s: f64, c: f64) -> (f64, f64) {
         let [km, kd, kt] = self.kappa_bar;
@@ -95,18 +146,25 @@ impl Potential {
     #[inline]
     pub fn kappa_m(&self, theta: f64) -> f64 {
         let (s, c) = theta.sin_cos();
-        let (n, q) = self.nq(s, c);
-        n / q
+        self.kappa_m_sc(s, c)
     }
 
-    /// G(θ) and G'(θ).
+    /// [`Potential::kappa_m`] from sin θ and cos θ.
+    #[inline]
+    pub fn kappa_m_sc(&self, s: f64, c: f64) -> f64 {
+        let (n, q) = self.nq(s, c);
+        n / q * self.scale
+    }
+
+    /// G(θ) and G'(θ) of the normalised κ̄ (G is linear in κ̄: only its sign and roots
+    /// matter).
     #[inline]
     pub fn g_dg(&self, theta: f64) -> (f64, f64) {
         let (s, c) = theta.sin_cos();
         self.g_dg_sc(s, c)
     }
 
-    /// G and G' from sin θ and cos θ.
+    /// G and G' from sin θ and cos θ (normalised).
     #[inline]
     pub fn g_dg_sc(&self, s: f64, c: f64) -> (f64, f64) {
         let g = self.p * c - self.r * s + self.s * s * c;
@@ -115,7 +173,8 @@ impl Potential {
     }
 
     /// U(θ) = ½‖κ(θ) − κ̄‖² with κ(θ) the cone point at κm(θ), computed component-wise (no
-    /// cancellation when κ̄ is on the cone and U ≈ 0).
+    /// cancellation when κ̄ is on the cone and U ≈ 0). +∞ only when the true value exceeds
+    /// the largest double (|κ̄| ≳ 1e154).
     pub fn energy(&self, theta: f64) -> f64 {
         let (s, c) = theta.sin_cos();
         self.energy_sc(s, c)
@@ -123,6 +182,11 @@ impl Potential {
 
     /// [`Potential::energy`] from sin θ and cos θ.
     pub fn energy_sc(&self, s: f64, c: f64) -> f64 {
+        self.energy_unit_sc(s, c) * self.scale * self.scale
+    }
+
+    /// U(θ)/scale²: the energy of the normalised κ̄ (never overflows).
+    pub fn energy_unit_sc(&self, s: f64, c: f64) -> f64 {
         let (n, q) = self.nq(s, c);
         let km = n / q;
         let [bm, bd, bt] = self.kappa_bar;
@@ -130,7 +194,8 @@ impl Potential {
         0.5 * (dm * dm + dd * dd + dt * dt)
     }
 
-    /// U'(θ), U''(θ) and the intermediate quantities.
+    /// U'(θ), U''(θ) and the intermediate quantities, in physical units (U', U'' by
+    /// scale², N and G by scale).
     #[inline]
     pub fn eval(&self, theta: f64) -> Eval {
         let (s, c) = theta.sin_cos();
@@ -140,6 +205,28 @@ impl Potential {
     /// [`Potential::eval`] from sin θ and cos θ.
     #[inline]
     pub fn eval_sc(&self, s: f64, c: f64) -> Eval {
+        let e = self.eval_unit_sc(s, c);
+        let s2 = self.scale * self.scale;
+        Eval {
+            du: e.du * s2,
+            d2u: e.d2u * s2,
+            n: e.n * self.scale,
+            q: e.q,
+            g: e.g * self.scale,
+        }
+    }
+
+    /// [`Potential::eval`] of the normalised κ̄ (U/scale²): what solvers use for signs and
+    /// Newton steps, free of overflow and underflow.
+    #[inline]
+    pub fn eval_unit(&self, theta: f64) -> Eval {
+        let (s, c) = theta.sin_cos();
+        self.eval_unit_sc(s, c)
+    }
+
+    /// [`Potential::eval_unit`] from sin θ and cos θ.
+    #[inline]
+    pub fn eval_unit_sc(&self, s: f64, c: f64) -> Eval {
         let [_, kd, kt] = self.kappa_bar;
         let (n, q) = self.nq(s, c);
         let dn = -self.a * kd * s + self.b * kt * c;
@@ -151,9 +238,15 @@ impl Potential {
         Eval { du, d2u, n, q, g }
     }
 
-    /// U'(θ) only.
+    /// U'(θ) only (physical units).
     #[inline]
     pub fn du(&self, theta: f64) -> f64 {
+        self.du_unit(theta) * self.scale * self.scale
+    }
+
+    /// U'(θ)/scale².
+    #[inline]
+    pub fn du_unit(&self, theta: f64) -> f64 {
         let (s, c) = theta.sin_cos();
         let (n, q) = self.nq(s, c);
         let (g, _) = self.g_dg_sc(s, c);
@@ -170,5 +263,32 @@ impl Potential {
         }
         let f = |x: f64| (x.abs() / m).cbrt().powi(2);
         f(self.p) + f(self.r) - f(self.s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn power_of_two_scale_is_exact_and_brackets() {
+        for m in [
+            1.0,
+            1.5,
+            3.28,
+            1e-300,
+            1e300,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            1e-310,
+        ] {
+            let s = power_of_two_scale(m);
+            let r = m / s;
+            assert!((1.0..2.0).contains(&r), "{m}: {r}");
+            assert_eq!(r * s, m, "exact for {m}");
+        }
+        assert_eq!(power_of_two_scale(0.0), 1.0);
+        assert_eq!(power_of_two_scale(f64::NAN), 1.0);
     }
 }

@@ -44,6 +44,10 @@ pub struct Equilibrium {
     /// U''(θ) (per unit 2D).
     #[serde(skip)]
     pub d2u: f64,
+    /// U/scale² of the normalised target (see [`Potential`]): finite at every scale, used to
+    /// compare energies when U itself over- or underflows.
+    #[serde(skip)]
+    pub energy_unit: f64,
 }
 
 /// All equilibria of one target curvature.
@@ -94,7 +98,7 @@ impl Equilibria {
         self.as_slice()
             .iter()
             .filter(|e| e.stable)
-            .min_by(|x, y| x.energy.total_cmp(&y.energy))
+            .min_by(|x, y| x.energy_unit.total_cmp(&y.energy_unit))
             .copied()
     }
 }
@@ -354,26 +358,30 @@ pub fn roots_of_g(pot: &Potential) -> Option<([f64; 4], usize)> {
     Some((out, n))
 }
 
-/// The equilibrium record at a root θ of G.
+/// The equilibrium record at a root θ of G. Everything is computed on the normalised
+/// target (stability from the sign of the normalised U'') and scaled back.
 pub fn equilibrium_at(cone: &Cone, pot: &Potential, theta: f64) -> Equilibrium {
     let theta = wrap_tau(theta);
     let (s, c) = theta.sin_cos();
-    let ev = pot.eval_sc(s, c);
-    let kappa_m = ev.n / ev.q;
+    let ev = pot.eval_unit_sc(s, c);
+    let kappa_m_unit = ev.n / ev.q;
     let (_, dg) = pot.g_dg_sc(s, c);
     // At a root, U'' = −N G'/(2Q²).
-    let d2u = -ev.n * dg / (2.0 * ev.q * ev.q);
-    let k_voigt = cone.voigt_at_sc(kappa_m, s, c);
+    let d2u_unit = -ev.n * dg / (2.0 * ev.q * ev.q);
+    let sc = pot.scale;
+    let k_voigt = cone.voigt_at_sc(kappa_m_unit, s, c).map(|x| x * sc);
     let (k, phi) = Cone::cylinder_of_voigt(k_voigt);
+    let energy_unit = pot.energy_unit_sc(s, c);
     Equilibrium {
         theta,
-        kappa_m,
+        kappa_m: kappa_m_unit * sc,
         k,
         phi,
-        energy: pot.energy_sc(s, c),
-        stable: d2u > 0.0,
+        energy: energy_unit * sc * sc,
+        stable: d2u_unit > 0.0,
         k_voigt,
-        d2u,
+        d2u: d2u_unit * sc * sc,
+        energy_unit,
     }
 }
 

@@ -73,7 +73,7 @@ pub fn continue_branch(pot: &Potential, theta0: f64) -> Option<f64> {
     let mut th = theta0;
     let mut prev_abs = f64::INFINITY;
     for _ in 0..16 {
-        let e = pot.eval(th);
+        let e = pot.eval_unit(th);
         if e.du == 0.0 {
             return Some(th);
         }
@@ -107,7 +107,7 @@ pub fn descend(cone: &Cone, pot: &Potential, theta_from: f64) -> f64 {
     let Equilibria::Isolated(roots) = eqs else {
         return theta_from;
     };
-    let du = pot.du(theta_from);
+    let du = pot.du_unit(theta_from);
     let dir = if du > 0.0 { -1.0 } else { 1.0 };
     let start = wrap_tau(theta_from);
     let mut best: Option<f64> = None;
