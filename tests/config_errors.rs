@@ -88,6 +88,17 @@ const CASES: &[(&str, &str)] = &[
          expected u32",
     ),
     (
+        "not_positive_definite.toml",
+        "tests/fixtures/config/not_positive_definite.toml: shell.d23 = 0.6: the bending stiffness \
+         must stay positive definite: with shell.d13 = 0.1, shell.d23 = 0.6, (beta d13² - 2 nu \
+         d13 d23 + d23²)/(beta - nu²) = 0.370638 must be below alpha (1 - nu)/2 = 0.362340",
+    ),
+    (
+        "bad_density.toml",
+        "tests/fixtures/config/bad_density.toml: shell.density_kg_per_m3 = -8960: must lie in \
+         (0, 100000] kg/m³",
+    ),
+    (
         "hardware_no_calibration.toml",
         "tests/fixtures/config/hardware_no_calibration.toml: backend.kind = \"can\": a hardware \
          backend needs [backend.calibration] (gain and offset from the amplifier's manual, DAC \
@@ -262,4 +273,30 @@ fn including_file_overrides_key_by_key() {
     assert_eq!(c.shell.alpha, 0.9);
     assert_eq!(c.shell.nu, 0.329); // untouched keys of the table come from the include
     assert_eq!(c.waveform.rate_rad_per_s, 2.0);
+}
+
+#[test]
+fn second_stage_shell_keys_default_and_load() {
+    // config/paper.toml keeps the paper's printed density; absent keys give copper and an
+    // orthotropic D.
+    let c = Config::load(Path::new("config/sim.toml")).unwrap();
+    assert_eq!(c.shell.density_kg_per_m3, 9690.0);
+    assert_eq!((c.shell.d13, c.shell.d23), (0.0, 0.0));
+    let s = c.shell_params().unwrap();
+    assert_eq!(s.density_kg_per_m3, 9690.0);
+    assert!(s.material.is_orthotropic());
+    let f = Config::load(Path::new("tests/fixtures/config/nu_squared.toml"));
+    assert!(f.is_err());
+    let text = "include = \"paper.toml\"\n[shell]\nd13 = 0.02\nd23 = -0.01\n\
+                [waveform]\namplitude_v = 1500.0\nrate_rad_per_s = 0.1\n";
+    let c = Config::from_str_with_name(
+        text,
+        "tests/fixtures/config/inline.toml",
+        &precess::config::FsResolver,
+    )
+    .unwrap();
+    assert_eq!(c.shell.density_kg_per_m3, 8960.0);
+    let s = c.shell_params().unwrap();
+    assert_eq!((s.material.d13, s.material.d23), (0.02, -0.01));
+    assert!(!s.material.is_orthotropic());
 }

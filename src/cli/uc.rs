@@ -100,6 +100,12 @@ pub struct EquilibriaArgs {
     /// Shear-stiffness ratio α > 0 (1: isotropic).
     #[arg(long)]
     alpha: f64,
+    /// Non-orthotropic stiffness entry D13/D (default 0); D must stay positive definite.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    d13: f64,
+    /// Non-orthotropic stiffness entry D23/D (default 0).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    d23: f64,
     /// Target curvature in Voigt form K11,K22,G12 (G12 = 2 k̄12), 1/m.
     #[arg(long, value_parser = parse_voigt, allow_hyphen_values = true)]
     kbar: [f64; 3],
@@ -141,7 +147,17 @@ fn parse_voigt(s: &str) -> Result<[f64; 3], String> {
 struct EquilibriaJson<'a> {
     neutral: bool,
     equilibria: &'a [model::Equilibrium],
+    /// d13 = d23 = 0: θ is the paper's cone coordinate of eq:konC.
+    orthotropic: bool,
+    /// Present when D is not orthotropic: what θ means then.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    theta_coordinate: Option<&'static str>,
 }
+
+/// The note `uc equilibria --json` adds for a non-orthotropic D.
+pub const THETA_NOT_CONE_COORDINATE: &str = "D is not orthotropic (d13 or d23 != 0): theta \
+    is the angle on the rotated cone that diagonalises the energy and det k = 0 together, not \
+    the paper's cone coordinate of eq:konC; phi, k and k_voigt are the physical cylinder";
 
 /// Runs a `uc` command.
 pub fn run(cmd: UcCommand) -> CliResult {
@@ -178,6 +194,11 @@ struct TrackJson {
     theta: Vec<f64>,
     phi: Vec<f64>,
     snaps: Vec<SnapJson>,
+    /// d13 = d23 = 0: θ is the paper's cone coordinate.
+    orthotropic: bool,
+    /// Present when D is not orthotropic: what θ means then.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    theta_coordinate: Option<&'static str>,
 }
 
 fn track(a: TrackArgs) -> CliResult {
@@ -196,6 +217,8 @@ fn track(a: TrackArgs) -> CliResult {
         theta: Vec::with_capacity(steps + 1),
         phi: Vec::with_capacity(steps + 1),
         snaps: Vec::new(),
+        orthotropic: ca.cone.is_orthotropic(),
+        theta_coordinate: (!ca.cone.is_orthotropic()).then_some(THETA_NOT_CONE_COORDINATE),
     };
     let push = |out: &mut TrackJson, t: f64, theta: f64, pot: &Potential| {
         let (_, phi) = ca.cone.cylinder(pot.kappa_m(theta), theta);
@@ -297,13 +320,22 @@ fn threshold(a: ThresholdArgs) -> CliResult {
 }
 
 fn equilibria(a: EquilibriaArgs) -> CliResult {
-    let material =
-        Material::new(a.nu, a.beta, a.alpha).map_err(|e| CliError::bad_input(e.to_string()))?;
+    let material = Material::with_coupling(a.nu, a.beta, a.alpha, a.d13, a.d23).map_err(|e| {
+        let flag = match &e {
+            model::ModelError::InvalidParameter { name, .. }
+            | model::ModelError::NotPositiveDefinite { name, .. } => format!("--{name}: "),
+            _ => String::new(),
+        };
+        CliError::bad_input(format!("{flag}{e}"))
+    })?;
     let eq = model::equilibria(material, a.kbar).map_err(|e| CliError::bad_input(e.to_string()))?;
+    let orthotropic = material.is_orthotropic();
     if a.json {
         let j = EquilibriaJson {
             neutral: eq.is_neutral(),
             equilibria: eq.as_slice(),
+            orthotropic,
+            theta_coordinate: (!orthotropic).then_some(THETA_NOT_CONE_COORDINATE),
         };
         println!("{}", serde_json::to_string(&j).expect("serialisable"));
         return Ok(());
@@ -315,19 +347,37 @@ fn equilibria(a: EquilibriaArgs) -> CliResult {
             );
         }
         Equilibria::Isolated(_) => {
+            if !orthotropic {
+                println!("note: {THETA_NOT_CONE_COORDINATE}");
+            }
             println!(
                 "{:>10} {:>12} {:>12} {:>10} {:>13} {:>8}",
                 "theta", "kappa_m", "k [1/m]", "phi", "energy", "stable"
             );
             for e in eq.as_slice() {
                 println!(
-                    "{:>10.6} {:>12.6} {:>12.6} {:>10.6} {:>13.6e} {:>8}",
-                    e.theta, e.kappa_m, e.k, e.phi, e.energy, e.stable
+                    "{:>10.6} {:>12} {:>12} {:>10.6} {:>13.6e} {:>8}",
+                    e.theta,
+                    fixed_or_sci(e.kappa_m),
+                    fixed_or_sci(e.k),
+                    e.phi,
+                    e.energy,
+                    e.stable
                 );
             }
         }
     }
     Ok(())
+}
+
+/// Six decimals, or scientific notation outside [1e−3, 1e6) so that tiny and huge curvatures
+/// stay readable.
+fn fixed_or_sci(x: f64) -> String {
+    if x == 0.0 || (1e-3..1e6).contains(&x.abs()) {
+        format!("{x:.6}")
+    } else {
+        format!("{x:.6e}")
+    }
 }
 
 /// Runs a `bench` command.

@@ -70,7 +70,8 @@ pub struct Config {
     pub provenance: Provenance,
 }
 
-/// `[shell]` (paper eq:Dmatrix, section 5). All keys required.
+/// `[shell]` (paper eq:Dmatrix, section 5). The first seven keys are required; `d13`,
+/// `d23` (default 0) and `density_kg_per_m3` (default 8960) are optional (SPEC §11).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShellConfig {
@@ -88,6 +89,21 @@ pub struct ShellConfig {
     pub thickness_m: f64,
     /// Plastic curvature k̄P, 1/m (may be negative).
     pub plastic_curvature_per_m: f64,
+    /// D13/D: non-orthotropic bending–twist entry of the Voigt stiffness (default 0); with
+    /// `d23`, D must stay positive definite.
+    #[serde(default)]
+    pub d13: f64,
+    /// D23/D (default 0).
+    #[serde(default)]
+    pub d23: f64,
+    /// Mass density ρ, kg/m³, for the `dynamic` fidelity (default 8960, copper; the paper
+    /// prints 9690), in (0, 100000].
+    #[serde(default = "default_density")]
+    pub density_kg_per_m3: f64,
+}
+
+fn default_density() -> f64 {
+    crate::model::params::DEFAULT_DENSITY_KG_PER_M3
 }
 
 /// `[actuators]` (eq:barkv). All keys required.

@@ -1,4 +1,6 @@
-//! Conversion of the validated `[shell]` and `[actuators]` tables into model parameters.
+//! Conversion of the validated `[shell]` and `[actuators]` tables into model parameters:
+//! everything that builds a model from a config (the sim backend, `hil-sim`, sweeps, scenes,
+//! `uc`) gets d13, d23 and the density through [`Config::shell_params`].
 
 use crate::model::{ActuatorParams, Material, ModelError, ShellParams};
 
@@ -10,12 +12,13 @@ impl Config {
     pub fn shell_params(&self) -> Result<ShellParams, ModelError> {
         let s = &self.shell;
         ShellParams::new(
-            Material::new(s.nu, s.beta, s.alpha)?,
+            Material::with_coupling(s.nu, s.beta, s.alpha, s.d13, s.d23)?,
             s.bending_stiffness_nm3,
             s.radius_m,
             s.thickness_m,
             s.plastic_curvature_per_m,
-        )
+        )?
+        .with_density(s.density_kg_per_m3)
     }
 
     /// The actuators of `[actuators]` as model parameters.

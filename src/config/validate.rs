@@ -91,6 +91,33 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
     k.positive("shell.radius_m", s.radius_m, " m")?;
     k.positive("shell.thickness_m", s.thickness_m, " m")?;
     k.finite("shell.plastic_curvature_per_m", s.plastic_curvature_per_m)?;
+    k.finite("shell.d13", s.d13)?;
+    k.finite("shell.d23", s.d23)?;
+    if let Err(crate::model::ModelError::NotPositiveDefinite {
+        name,
+        value,
+        coupling,
+        shear,
+    }) = crate::model::Material::with_coupling(s.nu, s.beta, s.alpha, s.d13, s.d23)
+    {
+        let key = format!("shell.{name}");
+        return Err(k.fail(
+            &key,
+            value,
+            format!(
+                "the bending stiffness must stay positive definite: with shell.d13 = {}, \
+                 shell.d23 = {}, (beta d13² - 2 nu d13 d23 + d23²)/(beta - nu²) = {coupling:.6} \
+                 must be below alpha (1 - nu)/2 = {shear:.6}",
+                s.d13, s.d23
+            ),
+        ));
+    }
+    k.check(
+        above_upto(s.density_kg_per_m3, 0.0, 100_000.0),
+        "shell.density_kg_per_m3",
+        s.density_kg_per_m3,
+        "must lie in (0, 100000] kg/m³",
+    )?;
 
     // [actuators]
     let a = &c.actuators;

@@ -8,6 +8,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+use super::frame::Frame;
 use super::params::Material;
 
 /// Precomputed cone geometry and coordinate maps for one material.
@@ -30,12 +31,50 @@ pub struct Cone {
     /// √((1 − ν) α)
     s_shear: f64,
     to_kappa: Matrix3<f64>,
+    /// The rotated cone frame when D is not orthotropic (d13 or d23 ≠ 0): then the
+    /// "cone coordinates" κ are the frame coordinates x of [`Frame`], θ is the angle on the
+    /// rotated cone (not the paper's θ of eq:konC) and a, b are its semi-axes a', b'.
+    frame: Option<Frame>,
 }
 
 impl Cone {
-    /// Builds the cone of a (validated) material.
+    /// Builds the cone of a (validated) material: the paper's closed form (eq:ccoorho,
+    /// eq:defsemiaxes) when d13 = d23 = 0, else the rotated frame of [`Frame`].
     pub fn new(material: Material) -> Self {
-        let Material { nu, beta, alpha } = material;
+        if material.is_orthotropic() {
+            Self::orthotropic(material)
+        } else {
+            Self::general(material)
+        }
+    }
+
+    /// The rotated-frame route for any material, orthotropic included (equal to the closed
+    /// form to rounding for orthotropic D: a test checks 1e−14). If the decomposition fails
+    /// (D̂ singular to rounding, which validation excludes) the orthotropic part is used.
+    pub fn general(material: Material) -> Self {
+        let mut cone = Self::orthotropic(material);
+        if let Some(frame) = Frame::new(&material) {
+            cone.a = frame.a;
+            cone.b = frame.b;
+            cone.frame = Some(frame);
+        }
+        cone
+    }
+
+    /// Whether θ is the paper's cone coordinate (orthotropic D, no rotated frame).
+    pub fn is_orthotropic(&self) -> bool {
+        self.frame.is_none()
+    }
+
+    /// The rotated frame (None for orthotropic D).
+    pub fn frame(&self) -> Option<&Frame> {
+        self.frame.as_ref()
+    }
+
+    fn orthotropic(material: Material) -> Self {
+        let Material {
+            nu, beta, alpha, ..
+        } = material;
         let sb = beta.sqrt();
         let a = ((sb - nu) / (sb + nu)).sqrt();
         let b = (alpha * (1.0 - nu) / (sb + nu)).sqrt();
@@ -65,17 +104,25 @@ impl Cone {
             a_over_s_minus: (sb / (sb + nu)).sqrt(),
             s_shear,
             to_kappa,
+            frame: None,
         }
     }
 
-    /// Voigt `k = (k11, k22, 2k12)` → `κ = (κm, κd, κt)` (eq:ccoorho).
+    /// Voigt `k = (k11, k22, 2k12)` → `κ = (κm, κd, κt)` (eq:ccoorho; the rotated frame's
+    /// coordinates when D is not orthotropic).
     pub fn voigt_to_kappa(&self, k_voigt: [f64; 3]) -> [f64; 3] {
+        if let Some(f) = &self.frame {
+            return f.to_frame(k_voigt);
+        }
         let v = self.to_kappa * Vector3::from(k_voigt);
         [v[0], v[1], v[2]]
     }
 
     /// `κ = (κm, κd, κt)` → Voigt `k = (k11, k22, 2k12)`, the inverse of eq:ccoorho.
     pub fn kappa_to_voigt(&self, kappa: [f64; 3]) -> [f64; 3] {
+        if let Some(f) = &self.frame {
+            return f.from_frame(kappa);
+        }
         let [km, kd, kt] = kappa;
         let m = km / self.s_plus;
         let d = kd / self.s_minus;
@@ -98,6 +145,9 @@ impl Cone {
     /// [`Cone::voigt_at`] from sin θ and cos θ.
     #[inline]
     pub fn voigt_at_sc(&self, kappa_m: f64, s: f64, c: f64) -> [f64; 3] {
+        if let Some(f) = &self.frame {
+            return f.voigt_at_sc(kappa_m, s, c);
+        }
         let m = kappa_m / self.s_plus;
         let d = kappa_m * c * self.a_over_s_minus;
         [
@@ -129,7 +179,8 @@ impl Cone {
         (magnitude, phi)
     }
 
-    /// k from eq:phitheta directly (used as an independent check).
+    /// k from eq:phitheta directly (used as an independent check; the paper's orthotropic
+    /// cone only, whatever the material's d13, d23).
     pub fn curvature_eq_phitheta(&self, kappa_m: f64, theta: f64) -> f64 {
         let sb = self.sqrt_beta;
         kappa_m * (1.0 + sb + theta.cos() * (1.0 - sb))

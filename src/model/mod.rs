@@ -3,6 +3,7 @@
 //!
 //! - [`params`]: parameters and their validation (eq:Dmatrix);
 //! - [`cone`]: coordinates k ↔ κ (eq:ccoorho) and the cone (eq:conedef, eq:konC, eq:phitheta);
+//! - [`frame`]: the rotated cone frame of a non-orthotropic stiffness (d13, d23 ≠ 0);
 //! - [`energy`]: U(θ) and its derivatives (eq:mincone2, eq:kmtheta);
 //! - [`equilibria`]: every equilibrium of a target curvature;
 //! - [`piezo`]: the MFC map voltages → k̄ (eq:barkv, eq:actuationsplitk);
@@ -16,6 +17,7 @@ pub mod cone;
 pub mod dynamic;
 pub mod energy;
 pub mod equilibria;
+pub mod frame;
 pub mod geometry;
 pub mod identify;
 pub mod params;

@@ -13,6 +13,12 @@ pub struct PiezoMap {
 
 impl PiezoMap {
     /// eq:barkv: χ̄(φ) = (χ₁ cos²φ + χ₂ sin²φ, χ₁ sin²φ + χ₂ cos²φ, (χ₁ − χ₂) sin 2φ / α).
+    ///
+    /// For a non-orthotropic material (d13, d23 ≠ 0) each χ̄ becomes D̂⁻¹ D̂₀ χ̄, D̂₀ the
+    /// orthotropic part: eq:barkv is the CLPT inelastic curvature k̄ = D̂₀⁻¹ m of the moment m
+    /// the MFC pair exerts (its 1/α is D̂₀⁻¹ acting on the shear moment); the actuators'
+    /// moment does not depend on the disk's D13, D23, so the inelastic curvature of the same
+    /// moment on the actual shell is D̂⁻¹ m. The orthotropic path is untouched (bit for bit).
     pub fn new(
         actuators: &ActuatorParams,
         material: &Material,
@@ -27,6 +33,11 @@ impl PiezoMap {
                 (x1 - x2) * (2.0 * phi).sin() / material.alpha,
             ]
         });
+        let chi_bar = if material.is_orthotropic() {
+            chi_bar
+        } else {
+            couple(material, chi_bar)
+        };
         Self {
             chi_bar,
             plastic_curvature_per_m,
@@ -45,6 +56,22 @@ impl PiezoMap {
         }
         k
     }
+}
+
+/// χ̄ → D̂⁻¹ D̂₀ χ̄ (see [`PiezoMap::new`]); unchanged if D̂ cannot be factored (validation
+/// excludes that).
+fn couple(material: &Material, chi_bar: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    use nalgebra::{Matrix3, Vector3};
+    let m = |d: [[f64; 3]; 3]| Matrix3::from_fn(|i, j| d[i][j]);
+    let d = m(material.stiffness_matrix());
+    let d0 = m(material.orthotropic_part().stiffness_matrix());
+    let Some(chol) = d.cholesky() else {
+        return chi_bar;
+    };
+    chi_bar.map(|c| {
+        let x = chol.solve(&(d0 * Vector3::from(c)));
+        [x[0], x[1], x[2]]
+    })
 }
 
 /// The closed form given after eq:cardioids for the piezo part of k̄ under the cardioid law:
