@@ -1,108 +1,55 @@
-//! The `dynamic` fidelity: one degree of freedom θ with the inertia of the disk's transverse
-//! motion and modal damping, so that a snap-through takes finite time.
-//!
-//! # Kinetic energy
-//!
-//! The shell is the inextensible cylinder `w(x) = (1 − cos(k ξ))/k`, ξ = x·e(φ), η = x·e⊥(φ),
-//! of curvature k(θ) and axis φ(θ) (eq:phitheta), moving with the precession; κm is slaved
-//! to θ by the first of eq:kmtheta (the axial mode is far stiffer). With
-//! `∂w/∂φ = η sin(kξ)` and `∂w/∂k = ξ sin(kξ)/k − (1 − cos kξ)/k²`,
-//!
-//! ```text
-//! T = ½ ρ h ∫_Ω ẇ² dA = ½ I(θ) θ̇²,
-//! I(θ) = ρ h [ (dφ/dθ)² J_φ(k) + (dk/dθ)² J_k(k) ]
-//! ```
-//!
-//! (the cross term vanishes: ∂w/∂φ is odd in η, ∂w/∂k even). In polar coordinates, with
-//! `∫₀^{2π} sin²ψ cos(z cos ψ) dψ = 2π J₁(z)/z` and `∫₀^X x² J₁(x) dx = X² J₂(X)`:
-//!
-//! ```text
-//! J_φ(k) = ∫ η² sin²(kξ) dA = π L⁴/8 − π L² J₂(2kL)/(4k²)
-//!        = (π L⁴/4) Σ_{m≥1} (−1)^{m+1} (kL)^{2m} / (m! (m+2)!)   →  π k² L⁶/24  (k → 0)
-//! J_k(k) = ∫_{−L}^{L} (∂w/∂k)² 2√(L² − ξ²) dξ                      →  π L⁶/32    (k → 0)
-//! ```
-//!
-//! For β = 1, dφ/dθ = −½ exactly, so I ≈ ρ h π k² L⁶/96 (6.1e−6 kg·m² for the paper's disk).
-//! J_k is evaluated by Gauss–Chebyshev quadrature; dk/dθ by a central difference.
+//! The `dynamic` fidelity: one degree of freedom θ with the full kinetic energy of the
+//! precessing cylinder and modal damping, so that a snap-through takes finite time.
 //!
 //! # Equation of motion
 //!
-//! Lagrange with the potential E_b = 2D·U(θ) (eq:mincone) and a viscous modal damping:
-//! `I θ̈ + c θ̇ + 2D U'(θ; k̄(τ)) = 0`, `c = 2ζ √(I K)`, K = 2D·U'' at the initial stable
-//! minimum (floored at 1e−3·2D‖κ̄‖² so a neutral shell is still damped). The term ½ I'(θ) θ̇²
-//! is neglected: I varies by a few per cent along a branch (through k only).
-//! Integration: classical RK4 per tick, with sub-steps only where needed (near folds, where
-//! U'' → 0 and θ̇ grows): h ≤ 0.1/ω_n and |θ̇| h ≤ 0.01 rad.
-
-use std::f64::consts::PI;
+//! The shell is the inextensible cylinder of curvature k(θ) and axis φ(θ) (eq:phitheta, or the
+//! rotated frame for a non-orthotropic D), κm slaved to θ by the first of eq:kmtheta (the
+//! axial mode is far stiffer). Its kinetic energy is `T = ½ I(θ) θ̇²`, with I(θ) from the
+//! transverse *and* in-plane velocity of the isometric embedding ([`super::inertia`]); the
+//! potential is the bending energy `E_b = 2D U(θ; k̄)` (eq:mincone). Lagrange's equation
+//! with a viscous modal damping c gives, with every term,
+//!
+//! ```text
+//! I(θ) θ̈ + ½ I'(θ) θ̇² + c θ̇ + 2D U'(θ; k̄(τ)) = 0,      c = 2ζ √(I K),
+//! ```
+//!
+//! K = 2D U'' at the initial stable minimum (floored at 1e−3·2D‖κ̄‖² so a neutral shell is
+//! still damped; ζ = 0 is allowed: no damping). The ½ I' θ̇² term is the centrifugal-like
+//! term of a configuration-dependent inertia (I varies by about 10 % around the cycle,
+//! through k and, for β ≠ 1, through dφ/dθ). Neglected, and said so: the explicit time
+//! dependence of k(θ; k̄(τ)) through the slow actuation (∂k/∂τ terms of order ω·|Δk̄|/|k̄|,
+//! ω ≤ π/30 rad/s) and the axial (κm) mode's own dynamics.
+//!
+//! For ζ = 0 and a fixed k̄ the mechanical energy `E = ½ I θ̇² + 2D U` is conserved; the test
+//! `undamped_energy_is_conserved` checks 1e−6 of the oscillation energy over 100 periods.
+//!
+//! # Integration
+//!
+//! Classical RK4 per tick, I and I' evaluated at every stage, with sub-steps only where
+//! needed (near folds, where U'' → 0 and θ̇ grows): h ≤ 0.02/ω_n and |θ̇| h ≤ 0.005 rad
+//! (at most 100 000 per tick).
 
 use super::cone::Cone;
 use super::energy::Potential;
 use super::equilibria::equilibria_of;
+use super::inertia::{ConeBasis, DiskInertia, inertia_and_slope};
 use super::params::ShellParams;
 use super::tracker::QuasiStaticTracker;
 
-/// J₂(x) by the trapezoid rule on Bessel's integral (exponentially convergent).
-fn bessel_j2(x: f64) -> f64 {
-    let n = 32 + (2.0 * x.abs()) as usize;
-    let mut sum = 0.0;
-    for i in 0..n {
-        let tau = PI * (i as f64 + 0.5) / n as f64;
-        sum += (2.0 * tau - x * tau.sin()).cos();
-    }
-    sum / n as f64
-}
+pub use super::inertia::{j_k, j_phi};
 
-/// J_φ(k) of the module doc, m⁴·(1) (area moment of η² sin²(kξ)).
-pub fn j_phi(k_per_m: f64, radius_m: f64) -> f64 {
-    let l = radius_m;
-    let y = (k_per_m * l).powi(2);
-    if y <= 25.0 {
-        let mut term = 1.0 / 6.0; // m = 1: 1/(1! 3!)
-        let mut sum = 0.0;
-        let mut pow = y;
-        for m in 1..60 {
-            let t = term * pow;
-            sum += if m % 2 == 1 { t } else { -t };
-            if t.abs() < 1e-18 * sum.abs() {
-                break;
-            }
-            pow *= y;
-            term /= ((m + 1) * (m + 3)) as f64;
-        }
-        PI * l.powi(4) / 4.0 * sum
-    } else {
-        PI * l.powi(4) / 8.0 - PI * l * l * bessel_j2(2.0 * k_per_m * l) / (4.0 * k_per_m * k_per_m)
-    }
-}
-
-/// J_k(k) of the module doc (Gauss–Chebyshev of the second kind, 48 nodes).
-pub fn j_k(k_per_m: f64, radius_m: f64) -> f64 {
-    const N: usize = 48;
-    let l = radius_m;
-    let mut sum = 0.0;
-    for i in 1..=N {
-        let ang = PI * i as f64 / (N + 1) as f64;
-        let x = ang.cos();
-        let weight = PI / (N + 1) as f64 * ang.sin().powi(2);
-        let xi = l * x;
-        let z = k_per_m * xi;
-        // ∂w/∂k = ξ² g(z), g = sin z / z − (1 − cos z)/z²
-        let g = if z.abs() < 1e-3 {
-            0.5 - z * z / 8.0 + z.powi(4) / 144.0
-        } else {
-            z.sin() / z - 2.0 * (0.5 * z).sin().powi(2) / (z * z)
-        };
-        let f = xi * xi * g;
-        sum += weight * f * f;
-    }
-    2.0 * l * l * sum
-}
+/// Largest ω_n·h of one RK4 sub-step.
+pub const MAX_OMEGA_H: f64 = 0.02;
+/// Largest θ motion of one RK4 sub-step, rad.
+pub const MAX_THETA_STEP_RAD: f64 = 0.005;
 
 /// The 1-DOF dynamic shell.
 #[derive(Debug, Clone)]
 pub struct DynamicShell {
     cone: Cone,
+    basis: ConeBasis,
+    disk: DiskInertia,
     shell: ShellParams,
     theta: f64,
     theta_dot: f64,
@@ -127,11 +74,13 @@ pub struct DynamicStep {
 }
 
 impl DynamicShell {
-    /// Starts at rest in the global minimum of `kbar_voigt`.
+    /// Starts at rest in the global minimum of `kbar_voigt`. `damping_ratio` ζ ≥ 0 (0: no
+    /// damping); callers validate it (the config requires (0, 100]).
     pub fn new(shell: ShellParams, kbar_voigt: [f64; 3], damping_ratio: f64) -> Self {
         let cone = Cone::new(shell.material);
         let qs = QuasiStaticTracker::at_global_minimum(cone, kbar_voigt);
-        Self::from_tracker(shell, cone, qs, kbar_voigt, damping_ratio)
+        let theta = qs.theta_unwrapped();
+        Self::from_tracker(shell, cone, qs, kbar_voigt, damping_ratio, theta, 0.0)
     }
 
     /// Starts at rest in the minimum nearest `theta_unwrapped`.
@@ -143,7 +92,30 @@ impl DynamicShell {
     ) -> Self {
         let cone = Cone::new(shell.material);
         let qs = QuasiStaticTracker::new(cone, kbar_voigt, theta_unwrapped);
-        Self::from_tracker(shell, cone, qs, kbar_voigt, damping_ratio)
+        let theta = qs.theta_unwrapped();
+        Self::from_tracker(shell, cone, qs, kbar_voigt, damping_ratio, theta, 0.0)
+    }
+
+    /// Starts in the state (θ, θ̇) given, not necessarily at rest or in equilibrium (the
+    /// quasi-static branch alongside starts in the minimum nearest θ).
+    pub fn with_state(
+        shell: ShellParams,
+        kbar_voigt: [f64; 3],
+        damping_ratio: f64,
+        theta_unwrapped: f64,
+        theta_dot: f64,
+    ) -> Self {
+        let cone = Cone::new(shell.material);
+        let qs = QuasiStaticTracker::new(cone, kbar_voigt, theta_unwrapped);
+        Self::from_tracker(
+            shell,
+            cone,
+            qs,
+            kbar_voigt,
+            damping_ratio,
+            theta_unwrapped,
+            theta_dot,
+        )
     }
 
     fn from_tracker(
@@ -152,13 +124,16 @@ impl DynamicShell {
         qs: QuasiStaticTracker,
         kbar_voigt: [f64; 3],
         damping_ratio: f64,
+        theta: f64,
+        theta_dot: f64,
     ) -> Self {
-        let theta = qs.theta_unwrapped();
         let mut me = Self {
             cone,
+            basis: ConeBasis::new(&cone),
+            disk: DiskInertia::new(shell.radius_m),
             shell,
             theta,
-            theta_dot: 0.0,
+            theta_dot,
             kbar: kbar_voigt,
             damping: 0.0,
             damping_ratio,
@@ -166,13 +141,14 @@ impl DynamicShell {
             last_substeps: 0,
         };
         let pot = Potential::from_voigt(&cone, kbar_voigt);
-        let d2 = equilibria_of(&cone, &pot)
-            .global_minimum()
+        let minimum = equilibria_of(&cone, &pot).global_minimum();
+        let d2 = minimum
             .map(|e| e.d2u)
             .unwrap_or(0.0)
             .max(1e-3 * pot.norm_sq * pot.scale * pot.scale);
         let stiffness = 2.0 * shell.bending_stiffness_nm3 * d2;
-        me.damping = 2.0 * damping_ratio * (me.inertia(theta, &pot) * stiffness).sqrt();
+        let theta_ref = minimum.map_or(theta, |e| e.theta);
+        me.damping = 2.0 * damping_ratio * (me.inertia(theta_ref, &pot) * stiffness).sqrt();
         me
     }
 
@@ -198,20 +174,23 @@ impl DynamicShell {
 
     /// The effective inertia I(θ), kg·m².
     pub fn inertia(&self, theta: f64, pot: &Potential) -> f64 {
-        let l = self.shell.radius_m;
-        let curv = |th: f64| self.cone.cylinder(pot.kappa_m(th), th);
-        let (k, _) = curv(theta);
-        let h = 1e-6;
-        let (kp, php) = curv(theta + h);
-        let (km, phm) = curv(theta - h);
-        let mut dphi = php - phm;
-        // unwrap φ (mod π)
-        dphi -= PI * (dphi / PI).round();
-        let dphi = dphi / (2.0 * h);
-        let dk = (kp - km) / (2.0 * h);
-        self.shell.density_kg_per_m3
-            * self.shell.thickness_m
-            * (dphi * dphi * j_phi(k, l) + dk * dk * j_k(k, l))
+        self.inertia_and_slope(theta, pot).0
+    }
+
+    /// I(θ) and I'(θ) = dI/dθ, kg·m².
+    pub fn inertia_and_slope(&self, theta: f64, pot: &Potential) -> (f64, f64) {
+        let rates = self.basis.rates(pot, theta);
+        let j = self.disk.integrals(rates.k);
+        let rho_h = self.shell.density_kg_per_m3 * self.shell.thickness_m;
+        inertia_and_slope(&rates, &j, rho_h)
+    }
+
+    /// The mechanical energy ½ I θ̇² + 2D U(θ) at the current state and target, J.
+    pub fn mechanical_energy_j(&self) -> f64 {
+        let pot = Potential::from_voigt(&self.cone, self.kbar);
+        let i = self.inertia(self.theta, &pot);
+        0.5 * i * self.theta_dot * self.theta_dot
+            + 2.0 * self.shell.bending_stiffness_nm3 * pot.energy(self.theta)
     }
 
     /// Advances by `dt_s` while k̄ moves linearly to `kbar_voigt`.
@@ -227,18 +206,24 @@ impl DynamicShell {
         let omega = (two_d * e.d2u.abs() / inertia).sqrt() + c / inertia;
         let speed = self.theta_dot.abs() + (two_d * e.du.abs() / inertia).sqrt();
         let mut n = 1u32;
-        if omega * dt_s > 0.1 {
-            n = n.max((omega * dt_s / 0.1).ceil() as u32);
+        if omega * dt_s > MAX_OMEGA_H {
+            n = n.max((omega * dt_s / MAX_OMEGA_H).ceil() as u32);
         }
-        if speed * dt_s > 0.01 {
-            n = n.max((speed * dt_s / 0.01).ceil() as u32);
+        if speed * dt_s > MAX_THETA_STEP_RAD {
+            n = n.max((speed * dt_s / MAX_THETA_STEP_RAD).ceil() as u32);
         }
         let n = n.min(100_000);
         let h = dt_s / n as f64;
         let accel = |s: f64, th: f64, om: f64| -> f64 {
-            let k = [0, 1, 2].map(|i| k0[i] + s * (kbar_voigt[i] - k0[i]));
+            let k = if s >= 1.0 {
+                kbar_voigt
+            } else {
+                [0, 1, 2].map(|i| k0[i] + s * (kbar_voigt[i] - k0[i]))
+            };
             let pot = Potential::from_voigt(&self.cone, k);
-            (-two_d * pot.du(th) - c * om) / inertia
+            let (i, di) = self.inertia_and_slope(th, &pot);
+            let i = i.max(1e-30);
+            (-two_d * pot.du(th) - c * om - 0.5 * di * om * om) / i
         };
         let (mut th, mut om) = (self.theta, self.theta_dot);
         for i in 0..n {
@@ -266,41 +251,5 @@ impl DynamicShell {
             fold,
             substeps: n,
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn j_phi_closed_form_matches_small_curvature_limit_and_quadrature() {
-        let l: f64 = 0.1225;
-        let k = 1e-3;
-        let lim = PI * k * k * l.powi(6) / 24.0;
-        assert!((j_phi(k, l) - lim).abs() < 1e-6 * lim);
-        // Independent 2-D midpoint quadrature at kL = 0.53 and at kL = 6 (Bessel branch).
-        for k in [4.36, 49.0] {
-            let (nr, np) = (400, 400);
-            let mut q = 0.0;
-            for i in 0..nr {
-                let r = l * (i as f64 + 0.5) / nr as f64;
-                for j in 0..np {
-                    let psi = 2.0 * PI * (j as f64 + 0.5) / np as f64;
-                    let (s, c) = psi.sin_cos();
-                    q += (r * s).powi(2) * (k * r * c).sin().powi(2) * r;
-                }
-            }
-            q *= (l / nr as f64) * (2.0 * PI / np as f64);
-            let got = j_phi(k, l);
-            assert!((got - q).abs() < 1e-4 * q, "k={k}: {got} vs {q}");
-        }
-    }
-
-    #[test]
-    fn j_k_small_curvature_limit() {
-        let l: f64 = 0.1225;
-        let lim = PI * l.powi(6) / 32.0;
-        assert!((j_k(1e-4, l) - lim).abs() < 1e-6 * lim);
     }
 }

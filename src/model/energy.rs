@@ -156,6 +156,26 @@ impl Potential {
         n / q * self.scale
     }
 
+    /// κm(θ) and its first two derivatives in θ (physical units), for the kinetic energy of
+    /// the `dynamic` fidelity: with κm = N/Q, `κm' = (N'Q − NQ')/Q²` and
+    /// `κm'' = (N''Q − NQ'')/Q² − 2Q'(N'Q − NQ')/Q³`.
+    pub fn kappa_m_derivs(&self, theta: f64) -> (f64, f64, f64) {
+        let (s, c) = theta.sin_cos();
+        let [_, kd, kt] = self.kappa_bar;
+        let (a, b) = (self.a, self.b);
+        let (n, q) = self.nq(s, c);
+        let dn = -a * kd * s + b * kt * c;
+        let d2n = -a * kd * c - b * kt * s;
+        let w = 2.0 * (b * b - a * a);
+        let dq = w * s * c;
+        let d2q = w * (c * c - s * s);
+        let num = dn * q - n * dq;
+        let k0 = n / q;
+        let k1 = num / (q * q);
+        let k2 = (d2n * q - n * d2q) / (q * q) - 2.0 * dq * num / (q * q * q);
+        (k0 * self.scale, k1 * self.scale, k2 * self.scale)
+    }
+
     /// G(θ) and G'(θ) of the normalised κ̄ (G is linear in κ̄: only its sign and roots
     /// matter).
     #[inline]

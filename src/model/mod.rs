@@ -10,6 +10,7 @@
 //! - [`geometry`]: the cylinder shape, peripheral displacement (eq:wkrel) and a mesh;
 //! - [`identify`]: parameters from bench measurements (eq:wkrel, eq:stabmarginforf inverted);
 //! - [`tracker`]: the quasi-static tracker with snap-through detection;
+//! - [`inertia`]: the kinetic energy of the precessing cylinder, I(θ) and I'(θ);
 //! - [`dynamic`]: the one-degree-of-freedom dynamic fidelity;
 //! - [`threshold`]: the actuation thresholds V̄*, V̄** (eq:rhostar, eq:thresholdUC).
 
@@ -20,6 +21,7 @@ pub mod equilibria;
 pub mod frame;
 pub mod geometry;
 pub mod identify;
+pub mod inertia;
 pub mod params;
 pub mod piezo;
 pub mod quartic;
