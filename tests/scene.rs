@@ -3,9 +3,12 @@
 use std::f64::consts::{PI, TAU};
 use std::path::PathBuf;
 
+mod common;
+
+use common::uc_reference as r;
 use precess::experiment::scene::{
-    BendingTestOptions, PrecessionOptions, SceneOutput, SceneSetup, SnapThroughOptions,
-    bending_test, precession, snap_through, write_scene,
+    BendingTestOptions, BranchesOptions, PrecessionOptions, SceneOutput, SceneSetup,
+    SnapThroughOptions, bending_test, branches, precession, snap_through, write_scene,
 };
 use precess::model::{ActuatorParams, ShellParams};
 
@@ -96,7 +99,97 @@ fn bending_test_bends_point_a_by_about_two_millimetres_then_snaps() {
     let dw = s.dw_a_before_snap_m.unwrap();
     assert!((-2.5e-3..-1.5e-3).contains(&dw), "{dw}");
     assert_eq!(s.snaps, 1);
-    check_files(&b, &["point_a", "dw_a_m", "first_snap_v", "w_a_start_m"]);
+    check_files(
+        &b,
+        &[
+            "point_a",
+            "dw_a_m",
+            "first_snap_v",
+            "w_a_start_m",
+            "fold_v",
+            "table",
+            "b_dw_end_m",
+            "branch_dw_a_end_m",
+        ],
+    );
+}
+
+/// eq:barkv written out for the paper's directions (π/2, −π/6, π/6) and V1 = 0, V2 = V3 = V.
+fn bending_kbar(v: f64) -> [f64; 3] {
+    let (x1, x2, kp) = (-2.46e-4, 1.07e-4, 3.28);
+    let mut k = [kp, kp, 0.0];
+    for phi in [-PI / 6.0, PI / 6.0] {
+        let (s, c) = f64::sin_cos(phi);
+        k[0] += (x1 * c * c + x2 * s * s) * v;
+        k[1] += (x1 * s * s + x2 * c * c) * v;
+    }
+    k
+}
+
+/// Both readings against closed forms derived here for β = 1 (k̄12 = 0 in this test, so
+/// θ = π and θ = 0 are equilibria at every voltage): on θ = π, k = k̄11 + νk̄22 and U'' ∝
+/// −(R + S), so the fold is R + S = 0, i.e. 2a(1+b²)κ̄d + 2(a²−b²)κ̄m = 0 with eq:ccoorho and
+/// eq:defsemiaxes; on θ = 0 (reading (b)), k = k̄22 + νk̄11 and the shell stays stable.
+#[test]
+fn bending_test_both_readings_against_closed_forms() {
+    let b = bending_test(&paper(), &BendingTestOptions::default()).unwrap();
+    let s = &b.summary;
+    let (nu, alpha) = (0.329f64, 1.08f64);
+    let a = ((1.0 - nu) / (1.0 + nu)).sqrt();
+    let bb = (alpha * (1.0 - nu) / (1.0 + nu)).sqrt();
+    let fold_fn = |v: f64| {
+        let k = bending_kbar(v);
+        let km = (1.0 + nu).sqrt() * (k[0] + k[1]) / 2.0;
+        let kd = (1.0 - nu).sqrt() * (k[1] - k[0]) / 2.0;
+        2.0 * a * (1.0 + bb * bb) * kd + 2.0 * (a * a - bb * bb) * km
+    };
+    let (mut lo, mut hi) = (0.0, 1500.0);
+    assert!(fold_fn(lo) < 0.0 && fold_fn(hi) > 0.0);
+    for _ in 0..100 {
+        let m = 0.5 * (lo + hi);
+        if fold_fn(m) < 0.0 { lo = m } else { hi = m }
+    }
+    let fold = s.fold_v.unwrap();
+    assert!((fold - lo).abs() < 1e-5, "fold {fold} vs closed form {lo}");
+    // The tracker snaps at the same fold.
+    assert!((s.first_snap_v.unwrap() - fold).abs() < 1e-3);
+    let l = 0.1225;
+    let w = |k: f64| (1.0 - (k * l).cos()) / k;
+    for (i, &v) in b.v_bar_v.iter().enumerate() {
+        let k = bending_kbar(v);
+        let ka = k[0] + nu * k[1];
+        let kb = k[1] + nu * k[0];
+        assert!((b.w_a_branch_m[i] - w(ka)).abs() < 1e-12, "branch at {v} V");
+        assert_eq!(b.branch_stable[i], v < fold, "stability at {v} V");
+        assert!((b.w_b_end_m[i] - w(kb)).abs() < 1e-12, "(b) at {v} V");
+        assert!((b.theta_branch_rad[i] - PI).abs() < 1e-9);
+    }
+    // Reading (b) never folds; reading (a)'s branch goes on past the fold, unstable.
+    assert_eq!(s.b_snaps, 0);
+    assert!(!s.branch_stable_end);
+    // The numbers of the table in docs/identify-and-scenes.md.
+    assert!((s.fold_dw_a_m.unwrap() + 1.964e-3).abs() < 2e-6);
+    assert!((s.branch_dw_a_end_m + 3.196e-3).abs() < 2e-6);
+    assert!((s.b_dw_end_m + 0.695e-3).abs() < 2e-6);
+    assert!(s.table.iter().any(|r| r.v_bar_v == fold));
+}
+
+/// The stable bending range of configuration (a) does not depend on the couplings χ: scaling
+/// them moves the fold in voltage (∝ 1/scale), not the displacement at it.
+#[test]
+fn bending_range_at_the_fold_is_independent_of_the_couplings() {
+    let base = bending_test(&paper(), &BendingTestOptions::default()).unwrap();
+    let mut setup = paper();
+    setup.actuators.chi1_per_v_m *= 0.62;
+    setup.actuators.chi2_per_v_m *= 0.62;
+    let scaled = bending_test(&setup, &BendingTestOptions::default()).unwrap();
+    let (f0, f1) = (base.summary.fold_v.unwrap(), scaled.summary.fold_v.unwrap());
+    assert!((f1 - f0 / 0.62).abs() < 1e-3, "{f0} {f1}");
+    let (d0, d1) = (
+        base.summary.fold_dw_a_m.unwrap(),
+        scaled.summary.fold_dw_a_m.unwrap(),
+    );
+    assert!((d0 - d1).abs() < 1e-9, "{d0} vs {d1}");
 }
 
 #[test]
@@ -144,5 +237,65 @@ fn snap_through_is_resolved_in_time() {
             "v_star_v",
             "v_double_star_v",
         ],
+    );
+}
+
+/// Fig. 6: the three regimes; every point drawn is a root of the paper's equation (second of
+/// eq:kmtheta, written independently in `tests/common/uc_reference.rs`) with the right
+/// stability; the plotted angle is π − θ, which for β = 1 is 2φ, and the tracked path runs
+/// 0 → 2π above V̄** as in the paper's plots.
+#[test]
+fn branches_show_every_equilibrium_in_three_regimes() {
+    let b = branches(&paper(), &BranchesOptions::default()).unwrap();
+    let s = &b.summary;
+    eprintln!("{s:?}");
+    assert!(s.orthotropic);
+    let (vs, vss) = (s.v_star_v.unwrap(), s.v_double_star_v.unwrap());
+    assert!(
+        (vs - 636.7).abs() < 0.5 && (vss - 1264.3).abs() < 0.5,
+        "{vs} {vss}"
+    );
+    let [hi, mid, lo] = [&s.amplitudes[0], &s.amplitudes[1], &s.amplitudes[2]];
+    assert!(hi.amplitude_v > vss && hi.max_equilibria == 2 && hi.snaps.is_empty());
+    assert!((hi.rotation_rad - TAU).abs() < 1e-9);
+    assert!(mid.max_equilibria == 4 && mid.snaps.len() == 2);
+    assert!((mid.rotation_rad - TAU).abs() < 1e-9);
+    assert!(lo.amplitude_v < vs && lo.rotation_rad.abs() < 1e-9 && lo.snaps.is_empty());
+    let shell = ShellParams::paper();
+    let act = precess::model::threshold::CardioidActuation::new(&shell, &ActuatorParams::paper());
+    let (a, bb) = r::semi_axes(0.329, 1.0, 1.08);
+    for p in b.points.iter().filter(|p| p.branch >= 0).step_by(7) {
+        let v = s.amplitudes[p.amplitude_index].amplitude_v;
+        let kk = r::kappa_of(0.329, 1.0, 1.08, act.kbar(v, p.t_rad));
+        let res = r::kmtheta_residual(a, bb, kk, p.theta_rad);
+        assert!(res.abs() < 1e-12, "residual {res} at {p:?}");
+        let d2 = r::d2_energy(a, bb, kk, p.theta_rad, 1e-4);
+        if d2.abs() > 1e-6 {
+            assert_eq!(p.stable, d2 > 0.0, "{p:?}");
+        }
+        let want = (PI - p.theta_rad).rem_euclid(TAU);
+        assert!(r::angle_dist(p.theta_paper_rad, want) < 1e-12);
+        assert!(
+            r::angle_dist(p.theta_paper_rad, 2.0 * p.phi_rad) < 1e-9,
+            "2φ at {p:?}"
+        );
+    }
+    // The tracked path above V̄** in the paper's convention: 0 at t = 0, 2π at t = 2π,
+    // increasing; this crate's θ runs π → −π.
+    let path: Vec<_> = b
+        .points
+        .iter()
+        .filter(|p| p.amplitude_index == 0 && p.branch < 0)
+        .collect();
+    assert!(path[0].theta_paper_rad.abs() < 1e-12 && (path[0].theta_rad - PI).abs() < 1e-12);
+    let end = path.last().unwrap();
+    assert!((end.theta_paper_rad - TAU).abs() < 1e-9 && (end.theta_rad + PI).abs() < 1e-9);
+    assert!(
+        path.windows(2)
+            .all(|w| w[1].theta_paper_rad >= w[0].theta_paper_rad)
+    );
+    check_files(
+        &b,
+        &["amplitudes", "theta_paper", "v_star_v", "v_double_star_v"],
     );
 }

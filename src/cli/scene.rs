@@ -6,8 +6,8 @@ use clap::{Args, ValueEnum};
 
 use precess::config::Config;
 use precess::experiment::scene::{
-    self, BendingTestOptions, PrecessionOptions, SceneError, SceneOutput, SceneSetup,
-    SnapThroughOptions,
+    self, BendingTestOptions, BranchesOptions, PrecessionOptions, SceneError, SceneOutput,
+    SceneSetup, SnapThroughOptions,
 };
 
 use super::{CliError, CliResult};
@@ -22,6 +22,9 @@ pub enum SceneName {
     Precession,
     /// The first snap-through at V̄ = (V̄* + V̄**)/2 with the dynamic fidelity, resolved in time.
     SnapThrough,
+    /// Fig. 6: every equilibrium branch, stable and unstable, in the (t, θ) plane over one
+    /// cycle at three amplitudes (one per regime), with the quasi-static path.
+    Branches,
 }
 
 /// Arguments of `scene`.
@@ -61,6 +64,9 @@ pub fn run(a: SceneArgs) -> CliResult {
         }
         SceneName::SnapThrough => {
             Box::new(scene::snap_through(&setup, &SnapThroughOptions::default()).map_err(map_err)?)
+        }
+        SceneName::Branches => {
+            Box::new(scene::branches(&setup, &BranchesOptions::default()).map_err(map_err)?)
         }
     };
     let paths = scene::write_scene(&a.out, out.as_ref()).map_err(map_err)?;

@@ -8,8 +8,11 @@ use plotters::prelude::*;
 pub struct Series {
     /// Legend label.
     pub name: String,
-    /// (x, y) points, drawn as a polyline in order.
+    /// (x, y) points, drawn as a polyline in order; a non-finite point breaks the line (so
+    /// one series can hold several branches or the stable parts of one).
     pub points: Vec<(f64, f64)>,
+    /// Line colour (RGB); None: the palette colour of the series' position.
+    pub color: Option<(u8, u8, u8)>,
 }
 
 /// One chart; panels are stacked vertically.
@@ -74,15 +77,26 @@ pub fn render(panels: &[Panel]) -> Result<String, String> {
                 .draw()
                 .map_err(|e| e.to_string())?;
             for (i, s) in panel.series.iter().enumerate() {
-                let color = Palette99::pick(i).to_rgba();
-                chart
-                    .draw_series(LineSeries::new(
-                        s.points.iter().copied(),
-                        color.stroke_width(2),
-                    ))
-                    .map_err(|e| e.to_string())?
-                    .label(s.name.as_str())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+                let color = match s.color {
+                    Some((r, g, b)) => RGBColor(r, g, b).to_rgba(),
+                    None => Palette99::pick(i).to_rgba(),
+                };
+                let runs = s
+                    .points
+                    .split(|p| !(p.0.is_finite() && p.1.is_finite()))
+                    .filter(|r| !r.is_empty());
+                let mut labelled = false;
+                for run in runs {
+                    let drawn = chart
+                        .draw_series(LineSeries::new(run.iter().copied(), color.stroke_width(2)))
+                        .map_err(|e| e.to_string())?;
+                    if !labelled {
+                        drawn.label(s.name.as_str()).legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], color)
+                        });
+                        labelled = true;
+                    }
+                }
             }
             if panel.series.len() > 1 {
                 chart

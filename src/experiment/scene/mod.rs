@@ -17,6 +17,7 @@
 //!   1 s before to 3 s after it, and the snap's duration.
 
 mod bending;
+mod branches;
 mod precession;
 mod snap;
 
@@ -30,7 +31,14 @@ use crate::model::{ActuatorParams, ModelError, ShellParams};
 
 use super::svg::{self, Panel, Series};
 
-pub use bending::{BendingTest, BendingTestOptions, BendingTestSummary, bending_test};
+pub use bending::{
+    BendingTableRow, BendingTest, BendingTestOptions, BendingTestSummary, PAPER_BENDING_DW_M,
+    bending_test,
+};
+pub use branches::{
+    BranchPoint, Branches, BranchesAmplitude, BranchesOptions, BranchesSummary,
+    THETA_PAPER_DESCRIPTION, branches,
+};
 pub use precession::{Precession, PrecessionOptions, PrecessionSummary, SnapSummary, precession};
 pub use snap::{SnapThrough, SnapThroughOptions, SnapThroughSummary, snap_through};
 
@@ -184,5 +192,15 @@ pub(crate) fn series(name: &str, x: &[f64], y: &[f64]) -> Series {
     Series {
         name: name.to_owned(),
         points: x.iter().copied().zip(y.iter().copied()).collect(),
+        color: None,
+    }
+}
+
+/// A series with a fixed colour (non-finite points break the line).
+pub(crate) fn colored(name: &str, points: Vec<(f64, f64)>, rgb: (u8, u8, u8)) -> Series {
+    Series {
+        name: name.to_owned(),
+        points,
+        color: Some(rgb),
     }
 }

@@ -56,6 +56,8 @@ pub struct PrecessionSummary {
     pub w_a_max_m: f64,
     /// max − min of w_A: the travel of the peripheral point (paper: 3.2 cm), m.
     pub travel_m: f64,
+    /// Whether D is orthotropic: the CSV's `theta_paper_rad` is then π − θ, else 2φ.
+    pub orthotropic: bool,
 }
 
 /// One tracked cardioid cycle.
@@ -107,6 +109,7 @@ pub fn precession(setup: &SceneSetup, opts: &PrecessionOptions) -> Result<Preces
             w_a_min_m: 0.0,
             w_a_max_m: 0.0,
             travel_m: 0.0,
+            orthotropic: act.cone.is_orthotropic(),
         },
     };
     let dt = TAU / steps as f64;
@@ -149,7 +152,14 @@ impl SceneOutput for Precession {
         "precession"
     }
     fn columns(&self) -> &'static [&'static str] {
-        &["t_rad", "theta_rad", "phi_rad", "k_per_m", "w_a_m"]
+        &[
+            "t_rad",
+            "theta_rad",
+            "phi_rad",
+            "k_per_m",
+            "w_a_m",
+            "theta_paper_rad",
+        ]
     }
     fn rows(&self) -> Vec<Vec<f64>> {
         (0..self.t_rad.len())
@@ -160,6 +170,13 @@ impl SceneOutput for Precession {
                     self.phi_rad[i],
                     self.k_per_m[i],
                     self.w_a_m[i],
+                    // The paper's plotted angle (0 → 2π): π − θ, or 2φ for a non-orthotropic D
+                    // (see scene::branches).
+                    if self.summary.orthotropic {
+                        std::f64::consts::PI - self.theta_rad[i]
+                    } else {
+                        2.0 * self.phi_rad[i]
+                    },
                 ]
             })
             .collect()

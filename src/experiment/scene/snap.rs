@@ -101,7 +101,6 @@ pub fn snap_through(
     for (name, value) in [
         ("waveform.rate_rad_per_s", setup.rate_rad_per_s),
         ("loop.rate_hz", setup.loop_rate_hz),
-        ("model.damping_ratio", setup.damping_ratio),
     ] {
         if !(value.is_finite() && value > 0.0) {
             return Err(SceneError::InvalidOption {
@@ -110,6 +109,15 @@ pub fn snap_through(
                 reason: "must be > 0",
             });
         }
+    }
+    // ζ = 0 is allowed here (the library): an undamped snap never settles, which the summary
+    // reports as duration None; the config still asks for ζ > 0.
+    if !(setup.damping_ratio.is_finite() && setup.damping_ratio >= 0.0) {
+        return Err(SceneError::InvalidOption {
+            name: "model.damping_ratio",
+            value: setup.damping_ratio,
+            reason: "must be >= 0",
+        });
     }
     let th = thresholds(&setup.shell, &setup.actuators, &opts.thresholds);
     let v_star = th.v_star.ok_or(SceneError::NoThreshold("V*"))?;
