@@ -1,5 +1,5 @@
-//! `precess identify curvature|alpha`: model parameters from bench measurements (paper
-//! section 5a–b, Table 1, Appendix). The inversions live in `precess::model::identify`; this
+//! `precess identify curvature|alpha|precession`: model parameters from bench measurements
+//! (paper section 5a–b, Table 1, Appendix; `precession` lives in [`super::identify_precession`]). The inversions live in `precess::model::identify`; this
 //! module reads flags or a config, maps errors to the flag or key that caused them (exit 2)
 //! and optionally writes the identified values into a config the other commands accept.
 
@@ -27,6 +27,10 @@ pub enum IdentifyCommand {
     /// The shear-stiffness ratio α from the critical mass of the hanging-mass test (each of
     /// the two masses pulls with m·g; eq:stabmarginforf's f_c1 inverted exactly).
     Alpha(AlphaArgs),
+    /// α, d13, d23, a χ scale and a phase offset by least squares from a measured axis
+    /// angle series φ(t) under the cardioid law (CSV `t_phase_rad,phi_rad`, φ mod π), with
+    /// uncertainties from the Jacobian, residuals and a figure.
+    Precession(super::identify_precession::PrecessionArgs),
 }
 
 /// Options shared by both subcommands.
@@ -96,6 +100,7 @@ pub fn run(cmd: IdentifyCommand) -> CliResult {
     match cmd {
         IdentifyCommand::Curvature(a) => curvature(a),
         IdentifyCommand::Alpha(a) => alpha(a),
+        IdentifyCommand::Precession(a) => super::identify_precession::run(a),
     }
 }
 
@@ -343,7 +348,19 @@ fn write_config(
     keys: &[(&'static str, f64)],
     command: &str,
 ) -> Result<(), CliError> {
-    let Some((base, _)) = &src.config else {
+    let base = src.config.as_ref().map(|(p, _)| p.as_path());
+    write_config_with(base, out, keys, &[], command)
+}
+
+/// [`write_config`] from the base config's path, with [actuators] keys too.
+pub(super) fn write_config_with(
+    base: Option<&Path>,
+    out: &Path,
+    shell_keys: &[(&'static str, f64)],
+    actuator_keys: &[(&'static str, f64)],
+    command: &str,
+) -> Result<(), CliError> {
+    let Some(base) = base else {
         return Err(CliError::bad_input(
             "--write needs --config: the written file includes that config for [actuators] \
              and the other [shell] keys",
@@ -357,18 +374,26 @@ fn write_config(
             out.display()
         )));
     }
-    let mut shell = toml::Table::new();
-    for (k, v) in keys {
-        shell.insert((*k).to_owned(), toml::Value::Float(*v));
-    }
+    let table = |keys: &[(&'static str, f64)]| {
+        let mut t = toml::Table::new();
+        for (k, v) in keys {
+            t.insert((*k).to_owned(), toml::Value::Float(*v));
+        }
+        t
+    };
     let mut top = toml::Table::new();
     top.insert(
         "include".into(),
         toml::Value::String(base_abs.display().to_string()),
     );
-    top.insert("shell".into(), toml::Value::Table(shell));
+    if !shell_keys.is_empty() {
+        top.insert("shell".into(), toml::Value::Table(table(shell_keys)));
+    }
+    if !actuator_keys.is_empty() {
+        top.insert("actuators".into(), toml::Value::Table(table(actuator_keys)));
+    }
     let text = format!(
-        "# Written by `precess {command}`: the identified [shell] values over the included config.\n{}",
+        "# Written by `precess {command}`: the identified values over the included config.\n{}",
         toml::to_string(&top).map_err(|e| CliError::failure(e.to_string()))?
     );
     std::fs::write(out, text)

@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 
 mod identify;
+mod identify_precession;
 mod run;
 mod scene;
 mod sweep;

@@ -1,5 +1,6 @@
 //! Experiments: benchmarks of the model, sweeps and reports.
 
+pub mod axis_series;
 pub mod figures;
 pub mod model_bench;
 pub mod report;

@@ -12,18 +12,22 @@
 //! - [`tracker`]: the quasi-static tracker with snap-through detection;
 //! - [`inertia`]: the kinetic energy of the precessing cylinder, I(θ) and I'(θ);
 //! - [`dynamic`]: the one-degree-of-freedom dynamic fidelity;
-//! - [`threshold`]: the actuation thresholds V̄*, V̄** (eq:rhostar, eq:thresholdUC).
+//! - [`threshold`]: the actuation thresholds V̄*, V̄** (eq:rhostar, eq:thresholdUC);
+//! - [`fit`]: Levenberg–Marquardt least squares with uncertainties from the Jacobian;
+//! - [`precession_fit`]: α, d13, d23, χ scale and phase offset from a measured φ(t).
 
 pub mod cone;
 pub mod dynamic;
 pub mod energy;
 pub mod equilibria;
+pub mod fit;
 pub mod frame;
 pub mod geometry;
 pub mod identify;
 pub mod inertia;
 pub mod params;
 pub mod piezo;
+pub mod precession_fit;
 pub mod quartic;
 pub mod threshold;
 pub mod tracker;
