@@ -134,3 +134,29 @@ fn scale_extremes_on_the_command_line() {
         assert_eq!(stable, 2, "{kbar}: {j}");
     }
 }
+
+/// `bench model --json` keeps its SPEC §9 keys and adds the general-D rows, whose error
+/// against the brute-force minimisation in φ meets the 1e−12 rad target.
+#[test]
+fn bench_model_json_keeps_keys_and_adds_general_rows() {
+    let j = json(&precess(&["bench", "model", "--inputs", "10", "--json"]));
+    for k in ["equilibria_ns", "tracker_step_ns", "max_error_rad", "table"] {
+        assert!(j.get(k).is_some(), "missing {k}");
+    }
+    for row in j["table"].as_array().unwrap() {
+        for k in ["method", "tolerance", "ns_per_call", "max_error_rad"] {
+            assert!(row.get(k).is_some(), "missing {k} in {row}");
+        }
+    }
+    let methods: Vec<&str> = j["table"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["method"].as_str().unwrap())
+        .collect();
+    assert!(methods.iter().any(|m| m.starts_with("general-D quartic")));
+    assert!(methods.iter().any(|m| m.starts_with("general-D tracker")));
+    assert!(j["general_max_error_rad"].as_f64().unwrap() < 1e-12, "{j}");
+    assert!(j["max_error_rad"].as_f64().unwrap() < 1e-12);
+    assert!(j["general_equilibria_ns"].as_f64().unwrap() > 0.0);
+}

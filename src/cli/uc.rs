@@ -432,12 +432,16 @@ pub fn run_bench(cmd: BenchCommand) -> CliResult {
                     r.equilibria_ns, r.tracker_step_ns, r.max_error_rad, r.inputs
                 );
                 println!(
-                    "{:<32} {:>10} {:>12} {:>14}",
+                    "general D (d13, d23 != 0): all equilibria {:.0} ns; tracker step {:.0} ns; max error {:.2e} rad against a brute-force minimisation in phi",
+                    r.general_equilibria_ns, r.general_tracker_step_ns, r.general_max_error_rad
+                );
+                println!(
+                    "{:<48} {:>10} {:>12} {:>14}",
                     "method", "tolerance", "ns/call", "max error rad"
                 );
                 for row in &r.table {
                     println!(
-                        "{:<32} {:>10.0e} {:>12.0} {:>14.2e}",
+                        "{:<48} {:>10.0e} {:>12.0} {:>14.2e}",
                         row.method, row.tolerance, row.ns_per_call, row.max_error_rad
                     );
                 }

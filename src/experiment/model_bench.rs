@@ -4,6 +4,13 @@
 //! [0, 1500] V and phases in [0, 2π), plus random perturbations (a fixed-seed xorshift, so
 //! runs are comparable). Reference: for each input, a dense scan of G (20 000 points) and
 //! bisection to the last bit on the sign of G — independent of the solvers measured.
+//!
+//! The general-D rows (a non-orthotropic stiffness, d13 = 0.02, d23 = −0.01, solved on the
+//! rotated cone of `model::frame`) are checked against a brute-force 1-D minimisation that
+//! knows nothing of the cone: on the cylinder k n(φ), n = (cos²φ, sin²φ, sin 2φ), the optimal
+//! k is nᵀHk̄/nᵀHn and U(φ) = ½k̄ᵀHk̄ − (nᵀHk̄)²/(2nᵀHn), H = D̂/2; its stationary points
+//! are found by a dense scan of dU/dφ (20 000 points on [0, π)) and bisection to the last
+//! bit; the error is in the axis φ (mod π).
 
 use std::f64::consts::TAU;
 use std::hint::black_box;
@@ -12,7 +19,7 @@ use std::time::Instant;
 use crate::model::energy::Potential;
 use crate::model::threshold::CardioidActuation;
 use crate::model::tracker::QuasiStaticTracker;
-use crate::model::{ActuatorParams, Cone, ShellParams, equilibria_of, wrap_tau};
+use crate::model::{ActuatorParams, Cone, Material, ShellParams, equilibria_of, wrap_tau};
 
 /// One row of the work–precision table.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -53,6 +60,96 @@ pub struct ModelBenchReport {
     pub loop_rate: Vec<LoopRateRow>,
     /// Number of inputs.
     pub inputs: usize,
+    /// ns for all equilibria of one k̄ with a non-orthotropic D (d13 = 0.02, d23 = −0.01).
+    pub general_equilibria_ns: f64,
+    /// ns per tracker step with that D (1 kHz, ω = π/30, 1500 V).
+    pub general_tracker_step_ns: f64,
+    /// Largest φ error of the general-D solver and tracker against the brute-force
+    /// minimisation in φ, rad.
+    pub general_max_error_rad: f64,
+}
+
+/// The non-orthotropic couplings of the general-D rows.
+pub const GENERAL_D13: f64 = 0.02;
+/// See [`GENERAL_D13`].
+pub const GENERAL_D23: f64 = -0.01;
+
+/// The brute-force reference of the general-D rows: stationary axes φ ∈ [0, π) of the
+/// φ-parametrised energy (see the module doc), N = 0 points (the flat shell) excluded.
+pub fn reference_axes(material: &Material, kbar: [f64; 3], samples: usize) -> Vec<f64> {
+    let d = material.stiffness_matrix();
+    let h = |x: [f64; 3], y: [f64; 3]| -> f64 {
+        let mut s = 0.0;
+        for i in 0..3 {
+            for j in 0..3 {
+                s += 0.5 * x[i] * d[i][j] * y[j];
+            }
+        }
+        s
+    };
+    let kmax = kbar
+        .iter()
+        .fold(0.0f64, |a, b| a.max(b.abs()))
+        .max(f64::MIN_POSITIVE);
+    let kb = kbar.map(|x| x / kmax);
+    let f = |phi: f64| -> f64 {
+        let (s, c) = phi.sin_cos();
+        let n = [c * c, s * s, 2.0 * s * c];
+        let dn = [-2.0 * s * c, 2.0 * s * c, 2.0 * (c * c - s * s)];
+        2.0 * h(dn, kb) * h(n, n) - h(n, kb) * 2.0 * h(dn, n)
+    };
+    let off = 0.123_456_789;
+    let mut out = Vec::new();
+    let (mut ta, mut fa) = (0.0, f(off));
+    for i in 1..=samples {
+        let tb = std::f64::consts::PI * i as f64 / samples as f64;
+        let fb = f(tb + off);
+        if (fa < 0.0) != (fb < 0.0) {
+            let (mut lo, mut hi) = (ta, tb);
+            loop {
+                let m = 0.5 * (lo + hi);
+                if m <= lo || m >= hi {
+                    break;
+                }
+                if (f(m + off) < 0.0) == (fa < 0.0) {
+                    lo = m
+                } else {
+                    hi = m
+                }
+            }
+            let p = (0.5 * (lo + hi) + off).rem_euclid(std::f64::consts::PI);
+            let (s, c) = p.sin_cos();
+            if h([c * c, s * s, 2.0 * s * c], kb).abs() > 1e-9 {
+                out.push(p);
+            }
+        }
+        ta = tb;
+        fa = fb;
+    }
+    out
+}
+
+fn axis_dist(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(std::f64::consts::PI);
+    d.min(std::f64::consts::PI - d)
+}
+
+/// Max axis error of found against reference (a missed or spurious one counts as π/2).
+fn axis_set_error(found: &[f64], reference: &[f64]) -> f64 {
+    let half = std::f64::consts::FRAC_PI_2;
+    let mut err: f64 = 0.0;
+    for &r in reference {
+        err = err.max(found.iter().map(|&f| axis_dist(f, r)).fold(half, f64::min));
+    }
+    for &f in found {
+        err = err.max(
+            reference
+                .iter()
+                .map(|&r| axis_dist(f, r))
+                .fold(half, f64::min),
+        );
+    }
+    err
 }
 
 struct XorShift(u64);
@@ -265,6 +362,7 @@ pub fn run(count: usize) -> ModelBenchReport {
         ns_per_call: step_ns,
         max_error_rad: track_err,
     });
+    let general = general_rows(count.max(10), &mut table);
     ModelBenchReport {
         equilibria_ns: eq_ns,
         tracker_step_ns: step_ns,
@@ -272,7 +370,97 @@ pub fn run(count: usize) -> ModelBenchReport {
         table,
         loop_rate: loop_rate_table(&act),
         inputs: n,
+        general_equilibria_ns: general.0,
+        general_tracker_step_ns: general.1,
+        general_max_error_rad: general.2,
     }
+}
+
+/// The general-D rows: (equilibria ns, tracker step ns, max φ error).
+fn general_rows(count: usize, table: &mut Vec<WorkPrecisionRow>) -> (f64, f64, f64) {
+    let mut shell = ShellParams::paper();
+    let m = shell.material;
+    shell.material = Material::with_coupling(m.nu, m.beta, m.alpha, GENERAL_D13, GENERAL_D23)
+        .expect("positive definite");
+    let material = shell.material;
+    let act = CardioidActuation::new(&shell, &ActuatorParams::paper());
+    let cone = act.cone;
+    let mut rng = XorShift(0x2545_F491_4F6C_DD1D);
+    let kbars: Vec<[f64; 3]> = (0..count)
+        .map(|i| {
+            let v = 1500.0 * rng.next_f64();
+            let t = TAU * rng.next_f64();
+            let mut k = act.kbar(v, t);
+            if i % 2 == 1 {
+                for x in k.iter_mut() {
+                    *x += 0.5 * (rng.next_f64() - 0.5);
+                }
+            }
+            k
+        })
+        .collect();
+    let pots: Vec<Potential> = kbars
+        .iter()
+        .map(|k| Potential::from_voigt(&cone, *k))
+        .collect();
+    let mut err: f64 = 0.0;
+    for (k, p) in kbars.iter().zip(&pots) {
+        let found: Vec<f64> = equilibria_of(&cone, p)
+            .as_slice()
+            .iter()
+            .map(|e| e.phi)
+            .collect();
+        err = err.max(axis_set_error(
+            &found,
+            &reference_axes(&material, *k, 20_000),
+        ));
+    }
+    let n = pots.len();
+    let eq_ns = time_per_call(20 * n, |i| {
+        black_box(equilibria_of(&cone, black_box(&pots[i % n])));
+    });
+    table.push(WorkPrecisionRow {
+        method: format!("general-D quartic+newton (d13={GENERAL_D13}, d23={GENERAL_D23})"),
+        tolerance: 0.0,
+        ns_per_call: eq_ns,
+        max_error_rad: err,
+    });
+    let rate = std::f64::consts::PI / 30.0;
+    let ticks = 60_000usize;
+    let ks: Vec<[f64; 3]> = (0..=ticks)
+        .map(|i| act.kbar(1500.0, rate * i as f64 / 1000.0))
+        .collect();
+    let mut tr = QuasiStaticTracker::at_global_minimum(cone, ks[0]);
+    let mut track_err: f64 = 0.0;
+    for (i, k) in ks.iter().enumerate().skip(1) {
+        let th = tr.step(*k).theta_unwrapped;
+        if i % 97 == 0 {
+            let p = Potential::from_voigt(&cone, *k);
+            let (_, phi) = cone.cylinder(p.kappa_m(th), th);
+            let r = reference_axes(&material, *k, 20_000);
+            let e = r
+                .iter()
+                .map(|&x| axis_dist(x, phi))
+                .fold(std::f64::consts::FRAC_PI_2, f64::min);
+            track_err = track_err.max(e);
+        }
+    }
+    let mut tr = QuasiStaticTracker::at_global_minimum(cone, ks[0]);
+    let mut i = 0usize;
+    let step_ns = time_per_call(ticks, |_| {
+        i = i % ticks + 1;
+        if i == 1 {
+            tr = QuasiStaticTracker::at_global_minimum(cone, ks[0]);
+        }
+        black_box(tr.step(black_box(ks[i])));
+    });
+    table.push(WorkPrecisionRow {
+        method: "general-D tracker step (1 kHz, pi/30)".into(),
+        tolerance: crate::model::tracker::FOLD_RESOLUTION,
+        ns_per_call: step_ns,
+        max_error_rad: track_err,
+    });
+    (eq_ns, step_ns, err.max(track_err))
 }
 
 /// Tick rate vs waveform hold error vs trajectory error at ω = π/30, V̄ = 1500 V.
