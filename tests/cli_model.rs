@@ -92,7 +92,7 @@ fn non_orthotropic_json_reports_phi_k_and_says_theta_is_not_a_cone_coordinate() 
         .collect();
     assert!(
         phis.iter()
-            .all(|p| p.abs() > 1e-3 && (p.abs() - 1.5707963).abs() > 1e-3)
+            .all(|p| p.abs() > 1e-3 && (p.abs() - std::f64::consts::FRAC_PI_2).abs() > 1e-3)
     );
 }
 

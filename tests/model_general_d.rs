@@ -206,8 +206,8 @@ fn check_tol(nu: f64, beta: f64, alpha: f64, d13: f64, d23: f64, kbar: [f64; 3],
         }
         // k_voigt is the rank-one cylinder k n(φ).
         let n = n_of(q.phi);
-        for i in 0..3 {
-            assert!((q.k_voigt[i] - q.k * n[i]).abs() <= 1e-11 * tol * kmax);
+        for (kv, ni) in q.k_voigt.iter().zip(n) {
+            assert!((kv - q.k * ni).abs() <= 1e-11 * tol * kmax);
         }
         // Stability from U itself: a strict local minimum where the curvature is resolvable.
         let hh = 1e-4;

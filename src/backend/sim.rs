@@ -23,6 +23,9 @@ pub enum SimFidelity {
     },
 }
 
+// The tracker is stored inline on purpose (it steps every tick); with a non-orthotropic
+// stiffness its cone carries the rotated frame, which makes it the larger variant.
+#[allow(clippy::large_enum_variant)]
 enum Shell {
     QuasiStatic(QuasiStaticTracker),
     Dynamic(Box<DynamicShell>),

@@ -481,7 +481,7 @@ impl Probe<'_> {
             });
         }
         self.prev_phase = Some(phase);
-        if tick % self.stride == 0 || snap.is_some() {
+        if tick.is_multiple_of(self.stride) || snap.is_some() {
             let t = &mut self.trace;
             t.tick.push(tick);
             t.phase_rad.push(phase);

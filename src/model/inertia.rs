@@ -101,11 +101,11 @@ impl DiskInertia {
         let mut k = [0.0; TERMS + 1];
         // (sin z/z − 1) = Σ_{m≥1} s_m z^{2m}.
         let s = |m: usize| -> f64 {
-            let sign = if m % 2 == 0 { 1.0 } else { -1.0 };
+            let sign = if m.is_multiple_of(2) { 1.0 } else { -1.0 };
             sign / factorial(2 * m + 1)
         };
         for (n, slot) in phi.iter_mut().enumerate().skip(1) {
-            let sign = if n % 2 == 1 { 1.0 } else { -1.0 };
+            let sign = if n.is_multiple_of(2) { -1.0 } else { 1.0 };
             // η²(2 − 2 cos z): 2(−1)^{n+1} z^{2n}/(2n)!
             let c1 = 2.0 * sign / factorial(2 * n);
             // ξ²(sin z/z − 1)²: Σ_{m=1}^{n−1} s_m s_{n−m} z^{2n}
@@ -115,7 +115,7 @@ impl DiskInertia {
         for (j, slot) in k.iter_mut().enumerate() {
             // ξ⁴ f3(z), f3 = Σ_{n≥2} 2(−1)^n (2n−1)/(2n)! z^{2n−4}: term n = j + 2.
             let n = j + 2;
-            let sign = if n % 2 == 0 { 1.0 } else { -1.0 };
+            let sign = if n.is_multiple_of(2) { 1.0 } else { -1.0 };
             let c3 = 2.0 * sign * (2 * n - 1) as f64 / factorial(2 * n);
             *slot = c3 * unit_disk_moment(n, 0);
         }
@@ -191,7 +191,7 @@ fn f3(z: f64) -> (f64, f64) {
         let (mut v, mut d) = (0.0, 0.0);
         let mut pow = 1.0; // z^{2n−4}
         for n in 2..14usize {
-            let sign = if n % 2 == 0 { 1.0 } else { -1.0 };
+            let sign = if n.is_multiple_of(2) { 1.0 } else { -1.0 };
             let c = 2.0 * sign * (2 * n - 1) as f64 / factorial(2 * n);
             v += c * pow;
             if n > 2 {

@@ -57,7 +57,7 @@ pub fn period_ns_for_rate(rate_hz: u32) -> Result<RatePeriod, RuntimeError> {
         rate_hz,
         period_ns,
         effective_rate_hz: NS_PER_S as f64 / period_ns as f64,
-        exact: NS_PER_S % rate == 0,
+        exact: NS_PER_S.is_multiple_of(rate),
     })
 }
 

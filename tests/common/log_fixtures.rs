@@ -44,8 +44,8 @@ pub fn command(i: u64) -> ActuationCommand {
         } else {
             [x, 1.5, -0.25]
         },
-        clamped: [i % 10 == 0, false, i % 5 == 0],
-        slew_limited: [false, i % 4 == 0, false],
+        clamped: [i.is_multiple_of(10), false, i.is_multiple_of(5)],
+        slew_limited: [false, i.is_multiple_of(4), false],
     }
 }
 
