@@ -3,18 +3,22 @@
 //!
 //! - [`bending_test`] (paper Fig. 7c): V1 = 0, V2 = V3 = V̄ swept over [0, 1500] V from
 //!   configuration (a), quasi-static; the displacement of point A against V̄. Point A is the
-//!   peripheral point on the x₁ axis (ψ = 0, [`POINT_A_PSI_RAD`]): in configuration (a)
+//!   peripheral point on the x₁ axis (ψ = 0, [`POINT_A_PSI_RAD`](crate::model::geometry::POINT_A_PSI_RAD)): in configuration (a)
 //!   (φ = 0) it is where the maximal displacement w⁽ᵃ⁾ of Table 1 is measured. With the
 //!   paper's parameters (config/paper.toml) the tracked configuration (a) folds near 925 V
 //!   (V2 = V3 flatten the x₁ direction, χ₁ < 0) and the shell switches to (b), where A lies
 //!   on the straight generator (w_A = 0); the summary reports the snap's voltage and the
-//!   bending range before it (≈ −2 mm, the paper's order of magnitude).
+//!   bending range before it (≈ −2 mm, the paper's order of magnitude). It also runs the
+//!   Appendix's reading (start from θ = 0, φ = π/2), follows configuration (a)'s θ = π branch
+//!   past the fold with its stability, and tabulates both against the paper's ~2 mm.
 //! - [`precession`] (Fig. 9b, the conclusions' 3.2 cm): one cardioid cycle at the config's
 //!   amplitude, quasi-static from the global minimum at t = 0: θ (unwrapped) and φ
 //!   (unwrapped mod π) against the phase t, and the travel max − min of w at point A.
 //! - [`snap_through`]: the `dynamic` fidelity at V̄ = (V̄* + V̄**)/2, at the config's rate ω
 //!   and loop rate: the first fold of the quasi-static branch resolved in time, θ(τ) from
 //!   1 s before to 3 s after it, and the snap's duration.
+//! - [`branches`] (Fig. 6): every equilibrium branch, stable and unstable, in the
+//!   (t, θ_paper) plane at one amplitude per regime, with the quasi-static path.
 
 mod bending;
 mod branches;
