@@ -489,3 +489,67 @@ fn tracker_follows_general_d() {
         "full precession"
     );
 }
+
+/// The sim backend (and so `precess run` and `hil-sim`, which build it from the same config)
+/// picks d13, d23 and the density up through `Config::shell_params`: after a ramp to the
+/// cardioid voltages at 1200 V, t = 1, the simulated state is the stable equilibrium of the
+/// brute-force reference nearest the tracked axis, for both fidelities.
+#[test]
+fn sim_backend_uses_the_general_d_from_the_config() {
+    use precess::backend::Telemetry;
+    use precess::backend::factory::{HardwareOptions, open_backend};
+    use precess::config::{Config, FsResolver};
+    use precess::model::piezo::cardioid_volts;
+    for fidelity in ["quasi_static", "dynamic"] {
+        let text = format!(
+            "include = \"paper.toml\"\n[shell]\nd13 = -0.01\nd23 = 0.005\n\
+             density_kg_per_m3 = 8960.0\n[waveform]\namplitude_v = 1200.0\n\
+             rate_rad_per_s = 0.1\n[model]\nfidelity = \"{fidelity}\"\n"
+        );
+        let cfg =
+            Config::from_str_with_name(&text, "tests/fixtures/config/inline.toml", &FsResolver)
+                .unwrap();
+        assert_eq!(cfg.shell_params().unwrap().density_kg_per_m3, 8960.0);
+        let mut b = open_backend(
+            &cfg,
+            &HardwareOptions {
+                port: None,
+                arm: false,
+            },
+        )
+        .unwrap();
+        // Ramp the amplitude in over 2 s at 1 kHz, then hold t = 1 for 3 s (settles).
+        let mut tick = 0u64;
+        for i in 0..2000 {
+            let v = 1200.0 * i as f64 / 2000.0;
+            b.write_volts(tick, cardioid_volts(v, 1.0)).unwrap();
+            tick += 1;
+        }
+        for _ in 0..3000 {
+            b.write_volts(tick, cardioid_volts(1200.0, 1.0)).unwrap();
+            tick += 1;
+        }
+        let Telemetry::Simulated(s) = b.telemetry() else {
+            panic!("sim telemetry");
+        };
+        let kmax = s.kbar_voigt.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        let rf = Reference {
+            h: h_matrix(0.329, 1.0, 1.08, -0.01, 0.005),
+            kbar: s.kbar_voigt.map(|x| x / kmax),
+        };
+        let near = rf
+            .roots(20_000)
+            .into_iter()
+            .min_by(|a, b| axis_dist(*a, s.phi_rad).total_cmp(&axis_dist(*b, s.phi_rad)))
+            .unwrap();
+        let tol = if fidelity == "dynamic" { 1e-4 } else { 1e-9 };
+        assert!(
+            axis_dist(near, s.phi_rad) < tol,
+            "{fidelity}: φ {} vs {near}",
+            s.phi_rad
+        );
+        assert!((rf.k(near) * kmax - s.k_per_m).abs() < 1e3 * tol * s.k_per_m);
+        let h = 1e-4;
+        assert!(rf.energy(near + h) - 2.0 * rf.energy(near) + rf.energy(near - h) > 0.0);
+    }
+}
