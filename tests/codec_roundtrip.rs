@@ -2,16 +2,16 @@
 //!
 //! Cases per property: env `PROPTEST_CASES`, default 2000.
 
-use precess::backend::calibration::{Calibration, Channel, ChannelCalibration, DacEncoding};
-use precess::backend::canopen::{
+use precess::wire::calibration::{Calibration, Channel, ChannelCalibration, DacEncoding};
+use precess::wire::canopen::{
     self, CanFrame, CanOpenMessage, Feedback, FeedbackCodes, NmtCommand, NmtState, NodeId, SdoData,
     SdoDownload, SdoRequest, SdoResponse,
 };
-use precess::backend::serial_frame::{
+use precess::wire::serial_frame::{
     self, AckStatus, LinkState, NackReason, SerialFrame, SerialFrameDecoder, SerialFrameError,
     SerialMessage,
 };
-use precess::backend::slcan::{
+use precess::wire::slcan::{
     SlcanBitrate, SlcanCommand, SlcanCommandParser, SlcanEvent, SlcanParser, SlcanReply,
 };
 use proptest::prelude::*;

@@ -1,24 +1,27 @@
 //! The `can` backend on a real SocketCAN interface (`vcan0`), against the CiA 401 module
-//! of `precess::backend::peer` running on a second socket in a thread (what `hil-sim --can`
+//! of `precess::wire::peer` running on a second socket in a thread (what `hil-sim --can`
 //! runs). Needs kernel CAN: behind the `vcan-tests` feature; `tests/vcan/run.sh` runs it in
 //! a small VM (`ip link add dev vcan0 type vcan; ip link set up vcan0`).
 #![cfg(feature = "vcan-tests")]
+
+mod common;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use precess::backend::can_backend::{self, CanLink, CanOpenParams, CanSettings};
-use precess::backend::canopen::{FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback};
-use precess::backend::factory::calibration_from;
-use precess::backend::peer::{CanOpenNode, PeerEvent, SafeReason};
-use precess::backend::transport_socketcan::SocketCanLink;
+use precess::backend::link::can::{self, CanOpenParams, CanSettings};
+use precess::backend::transport::CanLink;
+use precess::backend::transport::SocketCanLink;
 use precess::backend::{DacBackend, ErrorKind, Telemetry};
 use precess::config::CalibrationConfig;
+use precess::config::calibration_from;
+use precess::wire::canopen::{FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback};
+use precess::wire::peer::{CanOpenNode, PeerEvent, SafeReason};
 
 const IFACE: &str = "vcan0";
 
-fn cal() -> precess::backend::calibration::Calibration {
+fn cal() -> precess::wire::calibration::Calibration {
     calibration_from(&CalibrationConfig {
         gain_v_per_v: [200.0; 3],
         offset_v: [0.0; 3],
@@ -27,11 +30,6 @@ fn cal() -> precess::backend::calibration::Calibration {
         dac_max_v: 10.0,
     })
     .unwrap()
-}
-
-fn guard() -> std::sync::MutexGuard<'static, ()> {
-    static M: Mutex<()> = Mutex::new(());
-    M.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// The module on its own socket, recording what it did.
@@ -113,11 +111,11 @@ fn settings(node: NodeId) -> CanSettings {
 
 #[test]
 fn vcan_startup_pdos_feedback_and_heartbeat_loss() {
-    let _g = guard();
+    let _g = common::hil::serial_guard();
     let node = NodeId::new(5).unwrap();
     let module = Module::start(node);
     std::thread::sleep(Duration::from_millis(50));
-    let mut b = can_backend::open(&settings(node)).expect("start-up against the module");
+    let mut b = can::open(&settings(node)).expect("start-up against the module");
 
     // Start-up: 7 SDOs acknowledged, then NMT start.
     let ev = module.events();
@@ -127,10 +125,8 @@ fn vcan_startup_pdos_feedback_and_heartbeat_loss() {
         .count();
     assert_eq!(sdos, 7, "{ev:?}");
     assert!(
-        ev.iter().any(|(_, e)| matches!(
-            e,
-            PeerEvent::Nmt(precess::backend::canopen::NmtCommand::Start)
-        )),
+        ev.iter()
+            .any(|(_, e)| matches!(e, PeerEvent::Nmt(precess::wire::canopen::NmtCommand::Start))),
         "{ev:?}"
     );
 
@@ -204,10 +200,10 @@ fn vcan_startup_pdos_feedback_and_heartbeat_loss() {
 
 #[test]
 fn vcan_no_module_is_a_timeout() {
-    let _g = guard();
+    let _g = common::hil::serial_guard();
     let node = NodeId::new(9).unwrap();
     let t0 = Instant::now();
-    let e = can_backend::open(&settings(node))
+    let e = can::open(&settings(node))
         .err()
         .expect("nobody answers the SDOs");
     assert_eq!(e.kind, ErrorKind::Timeout, "{e}");

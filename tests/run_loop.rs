@@ -1,18 +1,41 @@
 //! The control loop in virtual time: 1e7 ticks without phase drift, bit-identical runs,
 //! the soft stop on a signal, and the fault path of a failing backend.
 
+mod common;
+
 use std::f64::consts::PI;
+
+use common::mock::Recorder;
 
 use precess::actuation::{Actuator, Cardioid, Envelope, Limits, SafetyChain};
 use precess::backend::sim::{SimBackend, SimFidelity};
 use precess::backend::{BackendError, DacBackend, ErrorKind};
+use precess::config::BackendKind;
 use precess::model::piezo::cardioid_volts;
 use precess::model::{ActuatorParams, ShellParams};
 use precess::runtime::VirtualClock;
-use precess::runtime::control_loop::{LoopExit, LoopSettings, Progress, StopSignal, run_loop};
+use precess::runtime::control_loop::{
+    LoopExit, LoopReport, LoopSettings, Progress, StopSignal, run_loop,
+};
 
-fn settings(amplitude_v: f64) -> LoopSettings {
-    LoopSettings::new(1000, amplitude_v)
+/// Runs the loop at 1 kHz on a virtual clock, no log, until it ends.
+fn run_virtual<B: DacBackend + ?Sized>(
+    backend: &mut B,
+    act: &mut Actuator,
+    stop: &StopSignal,
+) -> LoopReport {
+    let settings = LoopSettings::new(1000, act.waveform.amplitude_v);
+    let mut clock = VirtualClock::new();
+    run_loop(
+        &mut clock,
+        backend,
+        act,
+        None,
+        &settings,
+        stop,
+        &Progress::new(),
+    )
+    .unwrap()
 }
 
 fn actuator(amplitude_v: f64, rate: f64, ramp_s: f64, plateau_s: f64) -> Actuator {
@@ -29,37 +52,6 @@ fn actuator(amplitude_v: f64, rate: f64, ramp_s: f64, plateau_s: f64) -> Actuato
     )
 }
 
-/// Records every write.
-#[derive(Default)]
-struct Recorder {
-    writes: Vec<(u64, [f64; 3])>,
-    fail_at: Option<(u64, ErrorKind)>,
-    safe_states: u32,
-}
-
-impl DacBackend for Recorder {
-    fn name(&self) -> &'static str {
-        "recorder"
-    }
-    fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
-        if let Some((t, kind)) = self.fail_at
-            && tick >= t
-        {
-            return Err(BackendError::new(kind, "recorder", "injected"));
-        }
-        if self.writes.len() < 4_000_000 {
-            self.writes.push((tick, volts));
-        } else {
-            self.writes[3_999_999] = (tick, volts);
-        }
-        Ok(())
-    }
-    fn safe_state(&mut self) -> Result<(), BackendError> {
-        self.safe_states += 1;
-        Ok(())
-    }
-}
-
 /// 1e7 ticks: the last plateau tick's voltages equal the cardioid at the exact phase
 /// ω·n/f (n integer) to far below one tick's change — no accumulated phase.
 #[test]
@@ -68,17 +60,7 @@ fn ten_million_ticks_without_phase_drift() {
     let plateau_s = 10_000.0; // 1e7 ticks at 1 kHz
     let mut act = actuator(1500.0, rate, 0.0, plateau_s);
     let mut rec = Recorder::default();
-    let mut clock = VirtualClock::new();
-    let report = run_loop(
-        &mut clock,
-        &mut rec,
-        &mut act,
-        None,
-        &settings(1500.0),
-        &StopSignal::new(),
-        &Progress::new(),
-    )
-    .unwrap();
+    let report = run_virtual(&mut rec, &mut act, &StopSignal::new());
     assert!(matches!(report.exit, LoopExit::Completed));
     assert!(report.last_tick >= 10_000_000, "{}", report.last_tick);
     let one_tick_v = 1500.0 / 2.0 * rate / 1000.0;
@@ -116,12 +98,11 @@ fn virtual_time_runs_are_bit_identical() {
             0.0,
         );
         let mut thetas = Vec::new();
-        let mut clock = VirtualClock::new();
         // Drive through a wrapper that records the sim's θ after each write.
         struct Wrap<'a>(&'a mut SimBackend, &'a mut Vec<u64>);
         impl DacBackend for Wrap<'_> {
-            fn name(&self) -> &'static str {
-                "sim"
+            fn kind(&self) -> BackendKind {
+                BackendKind::Sim
             }
             fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
                 self.0.write_volts(tick, volts)?;
@@ -132,16 +113,11 @@ fn virtual_time_runs_are_bit_identical() {
                 self.0.safe_state()
             }
         }
-        let r = run_loop(
-            &mut clock,
+        let r = run_virtual(
             &mut Wrap(&mut sim, &mut thetas),
             &mut act,
-            None,
-            &settings(1000.0),
             &StopSignal::new(),
-            &Progress::new(),
-        )
-        .unwrap();
+        );
         (thetas, r.snaps)
     };
     let (a, _) = run();
@@ -159,16 +135,7 @@ fn signals_soft_stop_then_immediate_zero() {
     stop.raise();
     let mut act = actuator(1500.0, PI / 30.0, 0.2, 5.0);
     let mut rec = Recorder::default();
-    let r = run_loop(
-        &mut VirtualClock::new(),
-        &mut rec,
-        &mut act,
-        None,
-        &settings(1500.0),
-        &stop,
-        &Progress::new(),
-    )
-    .unwrap();
+    let r = run_virtual(&mut rec, &mut act, &stop);
     assert!(
         matches!(r.exit, LoopExit::Stopped { signals: 1 }),
         "{:?}",
@@ -183,16 +150,7 @@ fn signals_soft_stop_then_immediate_zero() {
     stop.raise();
     let mut act = actuator(1500.0, PI / 30.0, 0.2, 5.0);
     let mut rec = Recorder::default();
-    let r = run_loop(
-        &mut VirtualClock::new(),
-        &mut rec,
-        &mut act,
-        None,
-        &settings(1500.0),
-        &stop,
-        &Progress::new(),
-    )
-    .unwrap();
+    let r = run_virtual(&mut rec, &mut act, &stop);
     assert!(matches!(r.exit, LoopExit::Stopped { signals: 2 }));
     assert_eq!(r.last_tick, 0);
     assert_eq!(rec.writes.last().unwrap().1, [0.0; 3]);
@@ -212,16 +170,7 @@ fn backend_fault_goes_to_safe_state() {
             fail_at: Some((300, kind)),
             ..Recorder::default()
         };
-        let r = run_loop(
-            &mut VirtualClock::new(),
-            &mut rec,
-            &mut act,
-            None,
-            &settings(1500.0),
-            &StopSignal::new(),
-            &Progress::new(),
-        )
-        .unwrap();
+        let r = run_virtual(&mut rec, &mut act, &StopSignal::new());
         match r.exit {
             LoopExit::Fault {
                 error,

@@ -1,10 +1,10 @@
-//! Conversion of the validated `[shell]` and `[actuators]` tables into model parameters:
-//! everything that builds a model from a config (the sim backend, `hil-sim`, sweeps, scenes,
-//! `uc`) gets d13, d23 and the density through [`Config::shell_params`].
+//! Conversion of the validated `[shell]`, `[actuators]` and `[model]` tables into model
+//! parameters: everything that builds a model from a config (the sim backend, `hil-sim`,
+//! sweeps, scenes, `uc`) gets d13, d23 and the density through [`Config::shell_params`].
 
-use crate::model::{ActuatorParams, Material, ModelError, ShellParams};
+use crate::model::{ActuatorParams, Material, ModelError, ShellParams, SimFidelity};
 
-use super::Config;
+use super::{Config, Fidelity};
 
 impl Config {
     /// The shell of `[shell]` as model parameters (already validated; a model error here
@@ -25,5 +25,16 @@ impl Config {
     pub fn actuator_params(&self) -> Result<ActuatorParams, ModelError> {
         let a = &self.actuators;
         ActuatorParams::new(a.chi1_per_v_m, a.chi2_per_v_m, a.directions_rad)
+    }
+
+    /// The simulated shell's model for `[model]`: `dynamic` with its damping ratio, else the
+    /// quasi-static tracker (also for `analysis`). Used by the `sim` backend and `hil-sim`.
+    pub fn sim_fidelity(&self) -> SimFidelity {
+        match self.model.fidelity {
+            Fidelity::Dynamic => SimFidelity::Dynamic {
+                damping_ratio: self.model.damping_ratio,
+            },
+            Fidelity::QuasiStatic | Fidelity::Analysis => SimFidelity::QuasiStatic,
+        }
     }
 }

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use super::record::EventDetail;
 use crate::backend::ErrorKind;
+use crate::config::BackendKind;
 
 /// Topic names, one constant per channel of a run log.
 pub mod topics {
@@ -60,20 +61,6 @@ pub struct ActuationCommand {
     pub slew_limited: [bool; 3],
 }
 
-/// Which D/A backend performed a write.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum BackendName {
-    /// The in-process simulated backend.
-    Sim,
-    /// SocketCAN (CANopen CiA 401).
-    Can,
-    /// CANopen frames through a serial-line CAN adapter.
-    Slcan,
-    /// The binary serial D/A bridge protocol.
-    Serial,
-}
-
 /// Outcome of one backend write.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -112,7 +99,7 @@ pub struct DacWrite {
     /// Run time τ in seconds.
     pub t_s: f64,
     /// The backend written to.
-    pub backend: BackendName,
+    pub backend: BackendKind,
     /// The backend's sequence number of this write.
     pub sequence: u64,
     /// DAC codes per channel.
@@ -150,7 +137,7 @@ pub struct ShellState {
 
 impl ShellState {
     /// The message for a simulated shell sample at run time `t_s`.
-    pub fn from_sample(t_s: f64, s: &crate::backend::ShellSample) -> Self {
+    pub fn from_sample(t_s: f64, s: &crate::model::ShellSample) -> Self {
         Self {
             t_s,
             theta_rad: s.theta_rad,
@@ -164,6 +151,18 @@ impl ShellState {
             snap: s.snap.is_some(),
         }
     }
+}
+
+/// Feedback measured on the far side of a hardware link (`hil-sim`, a camera rig), as a
+/// backend hands it to the loop: the data of [`ShellMeasured`] without its time.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MeasuredSample {
+    /// θ, rad.
+    pub theta_rad: f64,
+    /// φ, rad.
+    pub phi_rad: f64,
+    /// w at point A, m.
+    pub w_a_m: f64,
 }
 
 /// `/shell/measured`: the state reported back by `hil-sim` (or a camera rig).

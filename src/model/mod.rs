@@ -12,6 +12,7 @@
 //! - [`tracker`]: the quasi-static tracker with snap-through detection;
 //! - [`inertia`]: the kinetic energy of the precessing cylinder, I(θ) and I'(θ);
 //! - [`dynamic`]: the one-degree-of-freedom dynamic fidelity;
+//! - [`simulated`]: the shell driven by voltages, one step per tick ([`ShellSample`] out);
 //! - [`threshold`]: the actuation thresholds V̄*, V̄** (eq:rhostar, eq:thresholdUC);
 //! - [`fit`]: Levenberg–Marquardt least squares with uncertainties from the Jacobian;
 //! - [`precession_fit`]: α, d13, d23, χ scale and phase offset from a measured φ(t).
@@ -29,6 +30,7 @@ pub mod params;
 pub mod piezo;
 pub mod precession_fit;
 pub mod quartic;
+pub mod simulated;
 pub mod threshold;
 pub mod tracker;
 
@@ -36,6 +38,7 @@ pub use cone::Cone;
 pub use energy::Potential;
 pub use equilibria::{Equilibria, Equilibrium, equilibria_of, wrap_tau};
 pub use params::{ActuatorParams, Material, ModelError, ShellParams};
+pub use simulated::{ShellSample, SimFidelity, SimulatedShell};
 
 /// Every equilibrium of the Voigt target curvature `kbar_voigt` = (k̄11, k̄22, 2k̄12) for a
 /// material. Errors on non-finite input.

@@ -1,24 +1,10 @@
-//! Shared fixtures for the MCAP log tests: deterministic records of every kind and a
-//! scratch directory under the target dir.
+//! Shared fixtures for the MCAP log tests: deterministic records of every kind.
 
-#![allow(dead_code)]
-
-use std::path::PathBuf;
-
+use precess::config::BackendKind;
 use precess::log::{
-    ActuationCommand, BackendName, DacWrite, EventDetail, EventKind, FaultReason, LogLine,
-    LoopTiming, Record, SceneUpdate, ShellMeasured, ShellState, WriteResult,
+    ActuationCommand, DacWrite, EventDetail, EventKind, FaultReason, LogLine, LoopTiming, Record,
+    SceneUpdate, ShellMeasured, ShellState, WriteResult,
 };
-
-/// A fresh, empty scratch directory for one test.
-pub fn scratch_dir(test: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
-        .join("log_tests")
-        .join(format!("{test}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// Log time of tick `i` at 1 kHz, in ns since start (virtual-time convention).
 pub fn log_time(i: u64) -> u64 {
@@ -52,7 +38,7 @@ pub fn command(i: u64) -> ActuationCommand {
 pub fn dac_write(i: u64) -> DacWrite {
     DacWrite {
         t_s: t_s(i),
-        backend: BackendName::Slcan,
+        backend: BackendKind::Slcan,
         sequence: i,
         codes: [i as i32, -(i as i32), 32767],
         volts: [1.0, 2.0, 3.0],

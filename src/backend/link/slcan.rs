@@ -1,24 +1,25 @@
-//! The `slcan` backend: the CANopen master of [`super::can_backend`] through a serial-line
-//! CAN adapter speaking the Lawicel ASCII protocol ([`super::slcan`]), so a USB–CAN adapter
+//! The `slcan` backend: the CANopen master of [`super::can`] through a serial-line
+//! CAN adapter speaking the Lawicel ASCII protocol ([`crate::wire::slcan`]), so a USB–CAN adapter
 //! (or `hil-sim --protocol slcan`) works without kernel CAN support.
 //!
 //! Adapter initialisation: `C` (its answer is ignored: a closed channel answers BEL), `Sn`
 //! (bitrate), `O` (open), each answered by `\r` within the acknowledgement timeout. Every
 //! transmitted frame must be answered by `z\r` (or `\r`) in order; a BEL is a `Protocol`
-//! error, an answer missing for [`ack_timeout`](super::io_thread::ack_timeout) a `Timeout`,
+//! error, an answer missing for [`ack_timeout`] a `Timeout`,
 //! the port vanishing `Disconnected`.
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-use super::can_backend::{CanLink, CanOpenParams, start};
-use super::canopen::CanFrame;
+use super::can::{CanOpenParams, start};
 use super::io_thread::{HwBackend, ack_timeout};
-use super::slcan::{SlcanBitrate, SlcanCommand, SlcanEvent, SlcanParser, SlcanReply};
-use super::transport_serial::{SerialIo, io_kind};
-use super::{BackendError, ErrorKind};
+use crate::backend::transport::{CanLink, SerialIo};
+use crate::backend::{BackendError, ErrorKind};
+use crate::config::BackendKind;
+use crate::wire::canopen::CanFrame;
+use crate::wire::slcan::{SlcanBitrate, SlcanCommand, SlcanEvent, SlcanParser, SlcanReply};
 
-const NAME: &str = "slcan";
+const KIND: BackendKind = BackendKind::Slcan;
 
 /// Settings of the slcan backend (from `[backend.slcan]`, `--port`, `--arm`).
 #[derive(Debug, Clone)]
@@ -37,11 +38,11 @@ pub struct SlcanSettings {
 ///
 /// # Errors
 /// `Disconnected` if the port cannot be opened, `Other` for an unsupported bitrate, else the
-/// start-up's error (see [`super::can_backend`]).
+/// start-up's error (see [`super::can`]).
 pub fn open(s: &SlcanSettings) -> Result<HwBackend, BackendError> {
     let bitrate = SlcanBitrate::from_bps(s.bitrate)
-        .map_err(|e| BackendError::new(ErrorKind::Other, NAME, e))?;
-    let io = SerialIo::open(NAME, &s.port, s.baud)?;
+        .map_err(|e| BackendError::new(ErrorKind::Other, KIND, e))?;
+    let io = SerialIo::open(KIND, &s.port, s.baud)?;
     let link = SlcanLink {
         io,
         parser: SlcanParser::new(),
@@ -49,7 +50,7 @@ pub fn open(s: &SlcanSettings) -> Result<HwBackend, BackendError> {
         bitrate,
         ack_timeout: ack_timeout(u32::from(s.params.heartbeat_ms)),
     };
-    start(NAME, link, &s.params, &s.port)
+    start(KIND, link, &s.params, &s.port)
 }
 
 /// CAN frames over an SLCAN adapter.
@@ -65,13 +66,7 @@ pub struct SlcanLink {
 impl SlcanLink {
     fn write_cmd(&mut self, cmd: &SlcanCommand) -> Result<(), BackendError> {
         let line = cmd.encode();
-        self.io.write_all(line.as_bytes()).map_err(|e| {
-            BackendError::new(
-                io_kind(&e),
-                NAME,
-                format!("write to {}: {e}", self.io.path()),
-            )
-        })?;
+        self.io.send(line.as_bytes())?;
         self.pending.push_back(Instant::now());
         Ok(())
     }
@@ -85,7 +80,7 @@ impl SlcanLink {
                     self.pending.pop_front();
                     return Err(BackendError::new(
                         ErrorKind::Protocol,
-                        NAME,
+                        KIND,
                         "the adapter answered BEL (command refused)",
                     ));
                 }
@@ -100,13 +95,7 @@ impl SlcanLink {
 
     fn fill(&mut self, timeout: Duration) -> Result<(), BackendError> {
         let mut buf = [0u8; 256];
-        let n = self.io.read_timeout(&mut buf, timeout).map_err(|e| {
-            let kind = match io_kind(&e) {
-                ErrorKind::Timeout => ErrorKind::Other,
-                k => k,
-            };
-            BackendError::new(kind, NAME, format!("read from {}: {e}", self.io.path()))
-        })?;
+        let n = self.io.recv(&mut buf, timeout)?;
         self.parser.push(&buf[..n]);
         Ok(())
     }
@@ -122,7 +111,7 @@ impl SlcanLink {
             if t0.elapsed() > self.ack_timeout {
                 return Err(BackendError::new(
                     ErrorKind::Timeout,
-                    NAME,
+                    KIND,
                     format!(
                         "the adapter on {} did not answer {:?} within {} ms",
                         self.io.path(),
