@@ -2,6 +2,8 @@
 //! paper's ImageJ CSV, the JSON fit, `--write` (the written config loads and carries the
 //! fitted values), `--figure`, and bad CSVs → exit 2 naming the line.
 
+mod common;
+
 use std::f64::consts::{PI, TAU};
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -18,10 +20,7 @@ fn precess(args: &[&str]) -> Output {
 }
 
 fn temp(name: &str) -> PathBuf {
-    std::env::temp_dir().join(format!(
-        "precess-cli-identify-precession-{}-{name}",
-        std::process::id()
-    ))
+    common::scratch(name).join(name)
 }
 
 fn paper_toml() -> String {
