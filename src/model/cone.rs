@@ -49,8 +49,9 @@ impl Cone {
     }
 
     /// The rotated-frame route for any material, orthotropic included (equal to the closed
-    /// form to rounding for orthotropic D: a test checks 1e−14). If the decomposition fails
-    /// (D̂ singular to rounding, which validation excludes) the orthotropic part is used.
+    /// form to rounding for orthotropic D: a test checks 1e−14). The decomposition cannot fail
+    /// for a material from [`Material::with_coupling`], which refuses a D̂ singular to
+    /// rounding; for an orthotropic material it falls back to the closed form.
     pub fn general(material: Material) -> Self {
         let mut cone = Self::orthotropic(material);
         if let Some(frame) = Frame::new(&material) {

@@ -152,7 +152,18 @@ impl Material {
                 shear,
             });
         }
-        Ok(Self { d13, d23, ..base })
+        let m = Self { d13, d23, ..base };
+        // Positive definite but singular to rounding (the frame cannot be built): refuse it
+        // here rather than solve a different shell later.
+        if !m.is_orthotropic() && super::frame::Frame::new(&m).is_none() {
+            return Err(ModelError::NotPositiveDefinite {
+                name: if d23 == 0.0 { "d13" } else { "d23" },
+                value: if d23 == 0.0 { d13 } else { d23 },
+                coupling: c,
+                shear,
+            });
+        }
+        Ok(m)
     }
 
     /// Whether d13 = d23 = 0 (the paper's orthotropic form, solved in closed form on the
