@@ -2,6 +2,8 @@
 //! non-orthotropic fields, `--d13/--d23`, their validation (exit 2 naming the flag) and the
 //! scale extremes of issue 12.
 
+mod common;
+
 use std::process::{Command, Output};
 
 fn precess(args: &[&str]) -> Output {
@@ -159,4 +161,33 @@ fn bench_model_json_keeps_keys_and_adds_general_rows() {
     assert!(j["general_max_error_rad"].as_f64().unwrap() < 1e-12, "{j}");
     assert!(j["max_error_rad"].as_f64().unwrap() < 1e-12);
     assert!(j["general_equilibria_ns"].as_f64().unwrap() > 0.0);
+}
+
+/// `precess scene branches` (Fig. 6) through the binary: the three files and the summary on
+/// stdout, the three regimes for the paper's shell.
+#[test]
+fn scene_branches_writes_its_files() {
+    let dir = common::scratch("branches");
+    let out = precess(&[
+        "scene",
+        "branches",
+        &format!("{}/config/paper.toml", env!("CARGO_MANIFEST_DIR")),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let j = json(&out);
+    assert_eq!(j["scene"], "branches");
+    let regimes: Vec<&str> = j["amplitudes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["regime"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        regimes,
+        ["above_v_double_star", "between_thresholds", "below_v_star"]
+    );
+    for ext in ["svg", "csv", "json"] {
+        assert!(dir.join(format!("branches.{ext}")).is_file(), "{ext}");
+    }
 }
