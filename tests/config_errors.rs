@@ -40,7 +40,7 @@ const CASES: &[(&str, &str)] = &[
     (
         "nan_value.toml",
         "tests/fixtures/config/nan_value.toml: waveform.rate_rad_per_s = NaN: must be finite and \
-         > 0 rad/s",
+         > 0 rad/s, at most 2π rad/s (one cycle per second; the paper's rates are π/150 to π/30)",
     ),
     (
         "bad_angle.toml",

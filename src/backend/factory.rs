@@ -2,10 +2,9 @@
 
 use super::BackendError;
 use super::link::can::{self, CanOpenParams, CanSettings};
-use super::link::io_thread::HwBackend;
 use super::link::serial::{self, SerialSettings};
 use super::link::slcan::{self, SlcanSettings};
-use crate::config::{BackendKind, Config, calibration_from};
+use crate::config::{BackendKind, Config};
 use crate::wire::canopen::NodeId;
 
 /// Command-line overrides for a hardware backend.
@@ -32,18 +31,45 @@ fn bad(msg: String) -> FactoryError {
     FactoryError::BadInput(msg)
 }
 
-/// Opens the hardware backend the config selects (`can`, `slcan` or `serial`).
+/// A backend ready to open: every setting checked, nothing opened yet. Built by
+/// [`plan_backend`] before the run's log exists, so that bad input (exit code 2) is found
+/// before any device is touched; [`open`](Self::open) then does the I/O.
+#[derive(Debug, Clone)]
+pub enum BackendPlan {
+    /// The in-process simulated shell.
+    Sim {
+        /// Shell parameters.
+        shell: crate::model::ShellParams,
+        /// Actuator parameters.
+        actuators: crate::model::ActuatorParams,
+        /// Fidelity.
+        fidelity: super::sim::SimFidelity,
+        /// Tick rate, Hz.
+        tick_rate_hz: f64,
+    },
+    /// The serial D/A bridge.
+    Serial(SerialSettings),
+    /// CANopen through an SLCAN adapter.
+    Slcan(SlcanSettings),
+    /// CANopen on SocketCAN.
+    Can(CanSettings),
+}
+
+/// Checks the config and the command line for the backend the config selects and returns
+/// what [`BackendPlan::open`] will open. No I/O.
 ///
 /// # Errors
-/// [`FactoryError::BadInput`] for `sim` (not a hardware backend), a missing port or a bad
-/// calibration; [`FactoryError::Open`] if the device fails to open or start.
-pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, FactoryError> {
+/// [`FactoryError::BadInput`] for a missing port, a bad calibration or parameters the model
+/// refuses.
+pub fn plan_backend(cfg: &Config, opts: &HardwareOptions) -> Result<BackendPlan, FactoryError> {
     let b = &cfg.backend;
-    let cal_cfg = b.calibration.as_ref().ok_or_else(|| {
-        bad("backend.kind: a hardware backend needs [backend.calibration]".to_owned())
-    })?;
-    let calibration =
-        calibration_from(cal_cfg).map_err(|e| bad(format!("backend.calibration: {e}")))?;
+    let calibration = || {
+        cfg.windowed_calibration()
+            .ok_or_else(|| {
+                bad("backend.kind: a hardware backend needs [backend.calibration]".to_owned())
+            })?
+            .map_err(|e| bad(format!("backend.calibration: {e}")))
+    };
     let heartbeat = |key: &str, ms: u32| {
         u16::try_from(ms)
             .ok()
@@ -51,31 +77,32 @@ pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, 
             .ok_or_else(|| bad(format!("{key} = {ms}: must lie in [1, 65535] ms")))
     };
     let node = |key: &str, id: u8| NodeId::new(id).map_err(|e| bad(format!("{key} = {id}: {e}")));
-    let backend = match b.kind {
-        BackendKind::Sim => {
-            return Err(bad(
-                "backend.kind = \"sim\" is not a hardware backend".to_owned()
-            ));
-        }
+    Ok(match b.kind {
+        BackendKind::Sim => BackendPlan::Sim {
+            shell: cfg.shell_params().map_err(|e| bad(e.to_string()))?,
+            actuators: cfg.actuator_params().map_err(|e| bad(e.to_string()))?,
+            fidelity: cfg.sim_fidelity(),
+            tick_rate_hz: cfg.tick_rate_hz(),
+        },
         BackendKind::Serial => {
             let s = b.serial.clone().unwrap_or_default();
             let port = opts.port.clone().or(s.port).ok_or_else(|| {
                 bad("backend.serial.port is not set: give it in the config or with --port".into())
             })?;
-            serial::open(&SerialSettings {
+            BackendPlan::Serial(SerialSettings {
                 port,
                 baud: s.baud,
                 heartbeat_ms: s.heartbeat_ms,
-                calibration,
+                calibration: calibration()?,
                 armed: opts.arm,
-            })?
+            })
         }
         BackendKind::Slcan => {
             let s = b.slcan.clone().unwrap_or_default();
             let port = opts.port.clone().or(s.port.clone()).ok_or_else(|| {
                 bad("backend.slcan.port is not set: give it in the config or with --port".into())
             })?;
-            slcan::open(&SlcanSettings {
+            BackendPlan::Slcan(SlcanSettings {
                 port,
                 baud: s.baud,
                 bitrate: s.bitrate,
@@ -83,38 +110,82 @@ pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, 
                     node: node("backend.slcan.node_id", s.node_id)?,
                     heartbeat_ms: heartbeat("backend.slcan.heartbeat_ms", s.heartbeat_ms)?,
                     sync: false,
-                    calibration,
+                    calibration: calibration()?,
                     armed: opts.arm,
                 },
-            })?
+            })
         }
         BackendKind::Can => {
             let s = b.can.clone().unwrap_or_default();
-            can::open(&CanSettings {
+            BackendPlan::Can(CanSettings {
                 interface: opts.port.clone().unwrap_or(s.interface),
                 params: CanOpenParams {
                     node: node("backend.can.node_id", s.node_id)?,
                     heartbeat_ms: heartbeat("backend.can.heartbeat_ms", s.heartbeat_ms)?,
                     sync: s.sync,
-                    calibration,
+                    calibration: calibration()?,
                     armed: opts.arm,
                 },
-            })?
+            })
         }
-    };
-    if !opts.arm {
-        eprintln!(
-            "note: backend {} is not armed: only the 0 V codes are sent (pass --arm to drive \
-             the amplifier)",
-            b.kind.as_str()
-        );
+    })
+}
+
+impl BackendPlan {
+    /// The kind of backend this opens.
+    pub fn kind(&self) -> BackendKind {
+        match self {
+            BackendPlan::Sim { .. } => BackendKind::Sim,
+            BackendPlan::Serial(_) => BackendKind::Serial,
+            BackendPlan::Slcan(_) => BackendKind::Slcan,
+            BackendPlan::Can(_) => BackendKind::Can,
+        }
     }
-    Ok(backend)
+
+    /// Opens the backend (for hardware: the port and the start-up handshake). A hardware
+    /// backend not armed says so on stderr.
+    ///
+    /// # Errors
+    /// [`FactoryError::Open`] if the device fails to open or start.
+    pub fn open(self) -> Result<Box<dyn super::DacBackend + Send>, FactoryError> {
+        use super::sim::SimBackend;
+        let (kind, armed) = match &self {
+            BackendPlan::Sim { .. } => (BackendKind::Sim, true),
+            BackendPlan::Serial(s) => (BackendKind::Serial, s.armed),
+            BackendPlan::Slcan(s) => (BackendKind::Slcan, s.params.armed),
+            BackendPlan::Can(s) => (BackendKind::Can, s.params.armed),
+        };
+        let backend: Box<dyn super::DacBackend + Send> = match self {
+            BackendPlan::Sim {
+                shell,
+                actuators,
+                fidelity,
+                tick_rate_hz,
+            } => Box::new(SimBackend::new(
+                shell,
+                &actuators,
+                fidelity,
+                tick_rate_hz,
+                0.0,
+            )),
+            BackendPlan::Serial(s) => Box::new(serial::open(&s)?),
+            BackendPlan::Slcan(s) => Box::new(slcan::open(&s)?),
+            BackendPlan::Can(s) => Box::new(can::open(&s)?),
+        };
+        if !armed {
+            eprintln!(
+                "note: backend {} is not armed: only the 0 V codes are sent (pass --arm to drive \
+                 the amplifier)",
+                kind.as_str()
+            );
+        }
+        Ok(backend)
+    }
 }
 
 /// The backend of a validated config, whatever its kind: the in-process `sim` (starting in
-/// configuration (a), φ = 0) or a hardware backend through [`open_hardware`]. `precess run`
-/// and `precess sweep --realtime` both build their backend here.
+/// configuration (a), φ = 0) or a hardware backend. [`plan_backend`] then
+/// [`BackendPlan::open`]; `precess sweep --realtime` builds its backend here.
 ///
 /// # Errors
 /// [`FactoryError::BadInput`] for parameters the model or the hardware refuses;
@@ -123,19 +194,5 @@ pub fn open_backend(
     cfg: &Config,
     opts: &HardwareOptions,
 ) -> Result<Box<dyn super::DacBackend + Send>, FactoryError> {
-    use super::sim::SimBackend;
-    match cfg.backend.kind {
-        BackendKind::Sim => {
-            let shell = cfg.shell_params().map_err(|e| bad(e.to_string()))?;
-            let act = cfg.actuator_params().map_err(|e| bad(e.to_string()))?;
-            Ok(Box::new(SimBackend::new(
-                shell,
-                &act,
-                cfg.sim_fidelity(),
-                cfg.tick_rate_hz(),
-                0.0,
-            )))
-        }
-        _ => Ok(Box::new(open_hardware(cfg, opts)?)),
-    }
+    plan_backend(cfg, opts)?.open()
 }

@@ -16,11 +16,12 @@ pub mod link;
 pub mod sim;
 pub mod transport;
 
-pub use factory::{FactoryError, HardwareOptions, open_backend, open_hardware};
+pub use factory::{BackendPlan, FactoryError, HardwareOptions, open_backend, plan_backend};
 pub use link::HwBackend;
 pub use sim::SimBackend;
 
 use std::fmt;
+use std::sync::Arc;
 
 use crate::config::BackendKind;
 use crate::log::MeasuredSample;
@@ -142,6 +143,29 @@ pub enum BackendNotice {
     Info(String),
 }
 
+/// A way for another thread (the signal watcher) to put the 0 V codes on the wire when the
+/// tick thread is stuck: [`trigger`](Self::trigger) asks the backend's I/O thread and waits
+/// (bounded) for its confirmation. Cheap to clone.
+#[derive(Clone)]
+pub struct EmergencyStop(Arc<dyn Fn() -> bool + Send + Sync>);
+
+impl EmergencyStop {
+    /// Wraps the action; it returns whether the 0 V codes were confirmed.
+    pub fn new(action: impl Fn() -> bool + Send + Sync + 'static) -> Self {
+        Self(Arc::new(action))
+    }
+    /// Runs the action: whether the 0 V codes were confirmed.
+    pub fn trigger(&self) -> bool {
+        (self.0)()
+    }
+}
+
+impl fmt::Debug for EmergencyStop {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("EmergencyStop")
+    }
+}
+
 /// The D/A role: every call is fallible, nothing panics.
 ///
 /// Contract: `write_volts` receives voltages that already passed the safety chain (finite,
@@ -166,6 +190,11 @@ pub trait DacBackend {
     fn take_notice(&mut self) -> Option<BackendNotice> {
         None
     }
+    /// A handle that puts the 0 V codes on the wire from another thread, for a tick that
+    /// has stopped running (default: none — the in-process sim needs none).
+    fn emergency_stop(&self) -> Option<EmergencyStop> {
+        None
+    }
 }
 
 impl<T: DacBackend + ?Sized> DacBackend for &mut T {
@@ -187,6 +216,9 @@ impl<T: DacBackend + ?Sized> DacBackend for &mut T {
     fn take_notice(&mut self) -> Option<BackendNotice> {
         (**self).take_notice()
     }
+    fn emergency_stop(&self) -> Option<EmergencyStop> {
+        (**self).emergency_stop()
+    }
 }
 
 impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
@@ -207,6 +239,9 @@ impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
     }
     fn take_notice(&mut self) -> Option<BackendNotice> {
         (**self).take_notice()
+    }
+    fn emergency_stop(&self) -> Option<EmergencyStop> {
+        (**self).emergency_stop()
     }
 }
 

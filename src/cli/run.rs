@@ -4,15 +4,23 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use clap::Args;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+use precess::backend::{BackendPlan, EmergencyStop, FactoryError, HardwareOptions, plan_backend};
 use precess::config::{BackendKind, Config};
 use precess::log::messages::EventKind;
-use precess::log::{EventDetail, LogOptions, LogWriter, McapTracingLayer, Record};
+use precess::log::{
+    EventDetail, FaultReason, LogError, LogOptions, LogSender, LogStats, LogWriter,
+    McapTracingLayer, Record,
+};
 use precess::runtime::control_loop::{
     LoopExit, LoopOptions, LoopReport, LoopSettings, Progress, StopSignal, run_loop,
 };
+use precess::runtime::signals::Watchdog;
 use precess::runtime::{Clock, MonotonicClock, RealtimeOptions, VirtualClock};
 
-use super::{CliError, CliResult, progress, watch_signals};
+use super::{CliError, CliResult, progress};
 
 /// Arguments of `precess run`.
 #[derive(Args, Debug)]
@@ -39,7 +47,8 @@ pub struct RunArgs {
     /// Do not request SCHED_FIFO / mlockall / timer slack (real-time runs).
     #[arg(long)]
     pub no_realtime: bool,
-    /// Write no MCAP file (only with --virtual-time: for measuring the loop's throughput).
+    /// Write no MCAP file at all (only with --virtual-time: for measuring the loop's
+    /// throughput).
     #[arg(long, requires = "virtual_time")]
     pub no_log: bool,
 }
@@ -69,8 +78,19 @@ fn timestamp() -> String {
     )
 }
 
-/// Runs `precess run`.
-pub fn run(a: RunArgs) -> CliResult {
+/// Everything `precess run` checks before it touches a file or a device (exit code 2).
+struct Prepared {
+    cfg: Config,
+    config_name: String,
+    actuator: precess::actuation::Actuator,
+    backend: BackendPlan,
+    /// `None` with `--no-log`: no file at all.
+    log_path: Option<PathBuf>,
+}
+
+/// The config, the arguments, the model, the backend's settings and the log path: all
+/// checked, nothing opened.
+fn prepare(a: &RunArgs) -> Result<Prepared, CliError> {
     let cfg = match &a.config {
         Some(p) => Config::load(p),
         None => Config::load_embedded_default(),
@@ -93,57 +113,157 @@ pub fn run(a: RunArgs) -> CliResult {
     if let Some(w) = shell.validity_warning() {
         eprintln!("warning: {w}");
     }
-    let mut actuator = cfg
+    let actuator = cfg
         .actuator()
         .map_err(|e| CliError::bad_input(e.to_string()))?;
-    let rate_hz = cfg.r#loop.rate_hz;
-    let opts = precess::backend::factory::HardwareOptions {
+    let opts = HardwareOptions {
         port: a.port.clone(),
         arm: a.arm,
     };
-    let mut backend = match precess::backend::factory::open_backend(&cfg, &opts) {
-        Ok(b) => b,
-        Err(precess::backend::factory::FactoryError::BadInput(m)) => {
-            return Err(CliError::bad_input(format!("{config_name}: {m}")));
-        }
-        Err(e) => {
-            return Err(CliError::failure(format!(
-                "{e}; nothing was written beyond the start-up"
-            )));
-        }
-    };
+    let backend = plan_backend(&cfg, &opts).map_err(|e| match e {
+        FactoryError::BadInput(m) => CliError::bad_input(format!("{config_name}: {m}")),
+        other => CliError::failure(other.to_string()),
+    })?;
     if a.port.is_some() && cfg.backend.kind == BackendKind::Sim {
         eprintln!("note: --port is ignored by the sim backend");
     }
+    let log_path = if a.no_log {
+        None
+    } else {
+        let path = a
+            .log
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(cfg.log.path.replace("{timestamp}", &timestamp())));
+        refuse_config_as_log(&path, &cfg)?;
+        Some(path)
+    };
+    Ok(Prepared {
+        cfg,
+        config_name,
+        actuator,
+        backend,
+        log_path,
+    })
+}
 
-    let log_path = a
-        .log
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(cfg.log.path.replace("{timestamp}", &timestamp())));
-    let toml = cfg
+/// The log must not overwrite a file the config was read from (the config, an include).
+fn refuse_config_as_log(log: &Path, cfg: &Config) -> Result<(), CliError> {
+    let canonical = std::fs::canonicalize(log).ok().or_else(|| {
+        let parent = log.parent().filter(|p| !p.as_os_str().is_empty());
+        let dir = std::fs::canonicalize(parent.unwrap_or(Path::new("."))).ok()?;
+        Some(dir.join(log.file_name()?))
+    });
+    let Some(canonical) = canonical else {
+        return Ok(()); // The log's directory does not exist yet: it is no config file.
+    };
+    if let Some(f) = cfg
+        .provenance
+        .files()
+        .iter()
+        .find(|f| Path::new(f.as_str()) == canonical)
+    {
+        return Err(CliError::bad_input(format!(
+            "--log {}: is the config file {f}: refusing to overwrite it",
+            log.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Creates (and locks) the log: a bad path or a log another run holds is bad input.
+fn open_log(p: &Prepared) -> Result<Option<(LogWriter, LogSender, PathBuf)>, CliError> {
+    let Some(path) = &p.log_path else {
+        return Ok(None);
+    };
+    let toml = p
+        .cfg
         .to_toml_string()
         .map_err(|e| CliError::failure(e.to_string()))?;
-    let json = cfg
+    let json = p
+        .cfg
         .to_json()
         .map_err(|e| CliError::failure(e.to_string()))?;
     let mut options = LogOptions::default().with_config(toml, json);
-    options.scene = cfg.log.scene_hz > 0.0;
-    let log_path = if a.no_log {
-        std::env::temp_dir().join(format!("precess-nolog-{}.mcap", std::process::id()))
-    } else {
-        log_path
-    };
-    let (writer, sender) =
-        LogWriter::create(&log_path, options).map_err(|e| CliError::failure(e.to_string()))?;
+    options.scene = p.cfg.log.scene_hz > 0.0;
+    let (writer, sender) = LogWriter::create(path, options).map_err(|e| match e {
+        LogError::Create { .. } | LogError::Locked { .. } => CliError::bad_input(e.to_string()),
+        other => CliError::failure(other.to_string()),
+    })?;
+    if !writer.has_disk_reserve() {
+        eprintln!(
+            "warning: log {}: no disk space could be reserved; if the disk fills, the file's \
+             end (the failure event and the summary) is lost",
+            path.display()
+        );
+    }
+    Ok(Some((writer, sender, path.clone())))
+}
 
-    install_tracing(sender.clone(), settings_epoch(a.virtual_time));
-    tracing::info!(config = %config_name, log = %log_path.display(), virtual_time = a.virtual_time, "run starting");
+/// Runs `precess run`: every check first (exit 2), then the log (exit 2 for a bad path),
+/// then the backend (hardware handshake), then the loop.
+pub fn run(a: RunArgs) -> CliResult {
+    let prepared = prepare(&a)?;
+    let log = open_log(&prepared)?;
+    let Prepared {
+        cfg,
+        config_name,
+        mut actuator,
+        backend,
+        ..
+    } = prepared;
+    let sender = log.as_ref().map(|(_, s, _)| s.clone());
+    if let Some(s) = &sender {
+        install_tracing(s.clone(), settings_epoch(a.virtual_time));
+    }
+    let log_name = log
+        .as_ref()
+        .map_or_else(|| "none".to_owned(), |(_, _, p)| p.display().to_string());
+    tracing::info!(config = %config_name, log = %log_name, virtual_time = a.virtual_time, "run starting");
     let stop = StopSignal::new();
-    watch_signals(
-        &stop,
-        "signal received: ramping down to 0 V (again: 0 V at once)",
-    )?;
     let progress = Progress::new();
+    let emergency: Arc<Mutex<Option<EmergencyStop>>> = Arc::default();
+    let watchdog_armed = Arc::new(AtomicBool::new(true));
+    let watchdog = Watchdog {
+        progress: progress.clone(),
+        timeout: Watchdog::timeout_for_rate(cfg.r#loop.rate_hz),
+        armed: watchdog_armed.clone(),
+        on_hang: emergency_action(
+            emergency.clone(),
+            sender.clone(),
+            progress.clone(),
+            (a.virtual_time, cfg.r#loop.rate_hz),
+        ),
+    };
+    precess::runtime::signals::watch_with_watchdog(
+        stop.clone(),
+        "signal received: ramping down to 0 V (again: 0 V at once)",
+        "second signal: 0 V now",
+        watchdog,
+    )
+    .map_err(|e| CliError::failure(format!("cannot install the signal handlers: {e}")))?;
+
+    let mut backend = match backend.open() {
+        Ok(b) => b,
+        Err(e) => {
+            let message = format!("{e}; nothing was written beyond the start-up");
+            tracing::error!("{message}");
+            if let Some((writer, _, path)) = log {
+                drop(sender);
+                if let Err(le) = writer.finish() {
+                    eprintln!("precess: log {}: {le}", path.display());
+                }
+            }
+            return Err(match e {
+                FactoryError::BadInput(m) => CliError::bad_input(format!("{config_name}: {m}")),
+                _ => CliError::failure(message),
+            });
+        }
+    };
+
+    if let Ok(mut slot) = emergency.lock() {
+        *slot = backend.emergency_stop();
+    }
+    let rate_hz = cfg.r#loop.rate_hz;
     let total_ticks = (cfg.duration_s() * f64::from(rate_hz)).round() as u64;
     let bar = progress::run_bar(progress.clone(), total_ticks, f64::from(rate_hz));
 
@@ -156,7 +276,6 @@ pub fn run(a: RunArgs) -> CliResult {
         },
     );
     let started = std::time::Instant::now();
-    let log_sender = (!a.no_log).then_some(&sender);
     let (mut virtual_clock, mut real_clock);
     let clock: &mut dyn Clock = if a.virtual_time {
         virtual_clock = VirtualClock::new();
@@ -170,55 +289,123 @@ pub fn run(a: RunArgs) -> CliResult {
         };
         let rt = precess::runtime::apply(&opts);
         let now = real_clock.now_ns();
-        sender.send(Record::event(
-            real_clock.to_unix_epoch_ns(now),
-            0.0,
-            EventKind::Realtime,
-            EventDetail::Text(rt.to_string()),
-        ));
+        if let Some(s) = &sender {
+            s.send(Record::event(
+                real_clock.to_unix_epoch_ns(now),
+                0.0,
+                EventKind::Realtime,
+                EventDetail::Text(rt.to_string()),
+            ));
+        }
         &mut real_clock
     };
     let result = run_loop(
         clock,
         backend.as_mut(),
         &mut actuator,
-        log_sender,
+        sender.as_ref(),
         &settings,
         &stop,
         &progress,
     );
+    watchdog_armed.store(false, Ordering::Release);
     if !a.virtual_time {
         precess::runtime::release_cpu_dma_latency();
     }
     bar.finish_and_clear();
+    drop(backend);
     let report = result.map_err(|e| CliError::failure(e.to_string()))?;
-    let stats = writer
-        .finish()
-        .map_err(|e| CliError::failure(format!("log {}: {e}", log_path.display())))?;
+    let (log_name, stats, log_error) = match log {
+        None => ("none (--no-log)".to_owned(), LogStats::default(), None),
+        Some((writer, _, path)) => {
+            let name = path.display().to_string();
+            match writer.finish() {
+                Ok(stats) => (name, stats, None),
+                Err(e) => (name, LogStats::default(), Some(e)),
+            }
+        }
+    };
     print_report(
         &report,
-        &log_path,
+        &log_name,
         stats.records_written,
         stats.records_dropped,
         started.elapsed(),
     );
-    match report.exit {
-        LoopExit::Completed | LoopExit::Stopped { .. } => Ok(()),
-        LoopExit::Fault {
-            error,
-            safe_state_ok,
-        } => Err(CliError::failure(format!(
+    if let LoopExit::Fault {
+        error,
+        safe_state_ok,
+    } = &report.exit
+    {
+        return Err(CliError::failure(format!(
             "backend fault: {error}; safe state {}",
-            if safe_state_ok {
+            if *safe_state_ok {
                 "reached (0 V)"
             } else {
                 "NOT confirmed"
             }
-        ))),
+        )));
     }
+    if let Some(e) = log_error {
+        return Err(CliError::failure(format!(
+            "log {log_name}: {e}; the run was stopped (soft stop to 0 V) when the log failed"
+        )));
+    }
+    if report.log_failed {
+        return Err(CliError::failure(format!(
+            "log {log_name} failed during the run; the run was stopped (soft stop to 0 V)"
+        )));
+    }
+    Ok(())
 }
 
-fn print_report(r: &LoopReport, log: &Path, written: u64, dropped: u64, wall: Duration) {
+/// The watchdog's action for a loop stuck after a stop signal: 0 V through the backend's I/O
+/// thread (hardware), a `fault` event, the log finished.
+fn emergency_action(
+    emergency: Arc<Mutex<Option<EmergencyStop>>>,
+    sender: Option<LogSender>,
+    progress: Progress,
+    (virtual_time, rate_hz): (bool, u32),
+) -> Box<dyn FnOnce() + Send> {
+    Box::new(move || {
+        let handle = emergency.lock().ok().and_then(|s| s.clone());
+        if let Some(h) = handle {
+            let confirmed = h.trigger();
+            eprintln!(
+                "precess: 0 V codes {}",
+                if confirmed {
+                    "confirmed by the I/O thread"
+                } else {
+                    "NOT confirmed (the far end's watchdog drops it to 0 V)"
+                }
+            );
+        }
+        if let Some(s) = sender {
+            let t_s = progress.tick() as f64 / f64::from(rate_hz.max(1));
+            let now_ns = if virtual_time {
+                (t_s * 1e9) as u64
+            } else {
+                SystemTime::now()
+                    .duration_since(UNIX_EPOCH)
+                    .map_or(0, |d| d.as_nanos() as u64)
+            };
+            s.send(Record::event(
+                now_ns,
+                t_s,
+                EventKind::Fault,
+                EventDetail::Fault {
+                    channel: None,
+                    reason: FaultReason::TickHung,
+                },
+            ));
+            if !s.finish_now(Duration::from_secs(3)) {
+                eprintln!("precess: the log could not be finished in time");
+            }
+        }
+    })
+}
+
+fn print_report(r: &LoopReport, log: &str, written: u64, dropped: u64, wall: Duration) {
     let how = match &r.exit {
         LoopExit::Completed => "completed".to_owned(),
         LoopExit::Stopped { signals } => format!("stopped by {signals} signal(s)"),
@@ -238,7 +425,7 @@ fn print_report(r: &LoopReport, log: &Path, written: u64, dropped: u64, wall: Du
         r.snaps,
         r.clamped_ticks,
         r.last_out_v,
-        log.display(),
+        log,
         written,
         dropped
     );

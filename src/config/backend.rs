@@ -216,3 +216,21 @@ pub fn calibration_from(c: &CalibrationConfig) -> Result<Calibration, Calibratio
     };
     Calibration::new([ch(0), ch(1), ch(2)])
 }
+
+impl crate::config::Config {
+    /// The calibration of `[backend.calibration]` restricted to the window the codes may stand
+    /// for: the hard window ∩ `[limits]` (see [`Calibration::with_window`]). `None` without a
+    /// `[backend.calibration]` table. Checked when the config is loaded, so a calibration
+    /// whose 0 V code is not 0 V never reaches a backend.
+    ///
+    /// # Errors
+    /// The calibration's own checks, then the window checks, naming the channel.
+    pub fn windowed_calibration(&self) -> Option<Result<Calibration, CalibrationError>> {
+        let c = self.backend.calibration.as_ref()?;
+        let (lo, hi) = (
+            self.limits.min_v.max(crate::actuation::HARD_MIN_V),
+            self.limits.max_v.min(crate::actuation::HARD_MAX_V),
+        );
+        Some(calibration_from(c).and_then(|cal| cal.with_window(lo, hi)))
+    }
+}

@@ -47,6 +47,16 @@ pub enum ConfigError {
         /// The files of the cycle, first to last (the last is a repeat).
         chain: Vec<String>,
     },
+    /// The chain of `include`s is deeper than [`MAX_INCLUDE_DEPTH`](super::source::MAX_INCLUDE_DEPTH).
+    #[error("{file}: include = {include:?}: more than {max_depth} nested includes")]
+    IncludeDepth {
+        /// The including file (at the depth limit).
+        file: String,
+        /// The `include` value as written.
+        include: String,
+        /// The limit.
+        max_depth: usize,
+    },
     /// A key no table of this config knows (catches typos; `deny_unknown_fields`).
     #[error("{file}: unknown key `{key}` in {}", table_name(table))]
     UnknownKey {
@@ -113,6 +123,7 @@ impl ConfigError {
             | ConfigError::Syntax { file, .. }
             | ConfigError::IncludeRead { file, .. }
             | ConfigError::IncludeCycle { file, .. }
+            | ConfigError::IncludeDepth { file, .. }
             | ConfigError::UnknownKey { file, .. }
             | ConfigError::MissingTable { file, .. }
             | ConfigError::Type { file, .. }

@@ -272,7 +272,7 @@ impl Config {
     /// Loads, merges and validates the file at `path` (includes relative to it).
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = source::read_config_file(path).map_err(|source| ConfigError::Read {
             file: name.clone(),
             source,
         })?;
@@ -296,7 +296,7 @@ impl Config {
     /// Never used to drive a backend.
     pub fn load_for_model(path: &Path) -> Result<Config, ConfigError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = source::read_config_file(path).map_err(|source| ConfigError::Read {
             file: name.clone(),
             source,
         })?;

@@ -11,6 +11,77 @@ use toml::{Table, Value};
 use super::ConfigError;
 use super::embedded;
 
+/// Largest config file read, bytes (a config is a few kB; this refuses a wrong file, such as
+/// a log or a device, before it is parsed).
+pub const MAX_CONFIG_BYTES: u64 = 1024 * 1024;
+/// Deepest chain of `include`s followed (the top-level file is depth 0).
+pub const MAX_INCLUDE_DEPTH: usize = 16;
+
+/// Reads a config file from the file system: regular files only (a FIFO, a device or a
+/// directory is refused without opening it, so nothing blocks), at most
+/// [`MAX_CONFIG_BYTES`], UTF-8.
+///
+/// # Errors
+/// What the file system says, or `InvalidInput` for a file that is not regular or too large.
+pub fn read_config_file(path: &Path) -> io::Result<String> {
+    use std::io::Read as _;
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!("not a regular file (a {})", file_type_name(&meta)),
+        ));
+    }
+    if meta.len() > MAX_CONFIG_BYTES {
+        return Err(too_large(meta.len()));
+    }
+    // O_NONBLOCK: if the path was swapped for a FIFO after the check, the open does not block.
+    let file = {
+        use std::os::unix::fs::OpenOptionsExt as _;
+        std::fs::OpenOptions::new()
+            .read(true)
+            .custom_flags(libc::O_NONBLOCK)
+            .open(path)?
+    };
+    if !file.metadata()?.is_file() {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "not a regular file",
+        ));
+    }
+    let mut text = String::new();
+    file.take(MAX_CONFIG_BYTES + 1).read_to_string(&mut text)?;
+    if text.len() as u64 > MAX_CONFIG_BYTES {
+        return Err(too_large(text.len() as u64));
+    }
+    Ok(text)
+}
+
+fn too_large(bytes: u64) -> io::Error {
+    io::Error::new(
+        io::ErrorKind::InvalidInput,
+        format!("{bytes} bytes: larger than the {MAX_CONFIG_BYTES}-byte limit for a config file"),
+    )
+}
+
+fn file_type_name(meta: &std::fs::Metadata) -> &'static str {
+    use std::os::unix::fs::FileTypeExt as _;
+    let t = meta.file_type();
+    if t.is_dir() {
+        "directory"
+    } else if t.is_fifo() {
+        "FIFO"
+    } else if t.is_socket() {
+        "socket"
+    } else if t.is_char_device() {
+        "character device"
+    } else if t.is_block_device() {
+        "block device"
+    } else {
+        "special file"
+    }
+}
+
 /// Finds and reads the files named by `include = "..."`.
 pub trait IncludeResolver {
     /// Name of the file that `include` refers to from the file named `from` (for example
@@ -34,7 +105,7 @@ impl IncludeResolver for FsResolver {
         normalize(&base.join(include)).display().to_string()
     }
     fn read(&self, name: &str) -> io::Result<String> {
-        std::fs::read_to_string(name)
+        read_config_file(Path::new(name))
     }
     fn identity(&self, name: &str) -> String {
         std::fs::canonicalize(name)
@@ -83,12 +154,19 @@ fn normalize(p: &Path) -> PathBuf {
 pub struct Provenance {
     root: String,
     by_key: BTreeMap<String, String>,
+    files: Vec<String>,
 }
 
 impl Provenance {
     /// The top-level file.
     pub fn root(&self) -> &str {
         &self.root
+    }
+
+    /// Every file read (the top-level file and its includes), as the resolver identifies
+    /// them (canonical paths on the file system).
+    pub fn files(&self) -> &[String] {
+        &self.files
     }
 
     /// The file that set `key` (or its nearest enclosing table), else the top-level file.
@@ -153,6 +231,7 @@ pub fn load_merged(
     let mut prov = Provenance {
         root: name.to_owned(),
         by_key: BTreeMap::new(),
+        files: Vec::new(),
     };
     let mut stack = Vec::new();
     let table = load_tree(text, name, resolver, &mut stack, &mut prov)?;
@@ -170,13 +249,22 @@ fn load_tree(
         file: name.to_owned(),
         message: e.to_string().trim_end().to_owned(),
     })?;
-    stack.push((resolver.identity(name), name.to_owned()));
+    let identity = resolver.identity(name);
+    prov.files.push(identity.clone());
+    stack.push((identity, name.to_owned()));
     let merged = match table.remove("include") {
         None => {
             prov.record(&table, "", name);
             table
         }
         Some(Value::String(include)) => {
+            if stack.len() > MAX_INCLUDE_DEPTH {
+                return Err(ConfigError::IncludeDepth {
+                    file: name.to_owned(),
+                    include,
+                    max_depth: MAX_INCLUDE_DEPTH,
+                });
+            }
             let target = resolver.locate(name, &include);
             let id = resolver.identity(&target);
             if stack.iter().any(|(i, _)| *i == id) {

@@ -15,8 +15,31 @@ fn above_upto(x: f64, lo: f64, hi: f64) -> bool {
     x.is_finite() && lo < x && x <= hi
 }
 
+/// Physical bounds that keep the model finite and meaningful (docs/running.md, "Bounds").
+pub mod bounds {
+    /// Largest dimensionless curvature |k|·L the parameters may ask for: the uniform-curvature
+    /// model of a disk ends long before its edge curls past the vertical (kL ≈ 2.33, where
+    /// the peripheral displacement peaks).
+    pub const MAX_CURVATURE_TIMES_RADIUS: f64 = 2.0;
+    /// Largest waveform rate, rad/s: one cycle per second, 30× the paper's fastest (π/30);
+    /// beyond it the shell cannot follow quasi-statically (the dynamic lag at π/5 is already
+    /// 0.12 rad).
+    pub const MAX_RATE_RAD_PER_S: f64 = 2.0 * std::f64::consts::PI;
+    /// Largest |initial phase|, rad (a larger one loses the phase's precision).
+    pub const MAX_PHASE0_RAD: f64 = 1.0e4;
+    /// Range of the shear-stiffness ratio α.
+    pub const ALPHA_RANGE: (f64, f64) = (1.0e-6, 1.0e6);
+    /// Largest bending stiffness D, N·m (the paper's disk: 0.0183).
+    pub const MAX_BENDING_STIFFNESS_NM3: f64 = 1.0e3;
+    /// Largest disk radius, m.
+    pub const MAX_RADIUS_M: f64 = 10.0;
+}
+
 /// Largest tick count whose `u64 → f64` conversion is exact.
 const MAX_TICKS: f64 = 9_007_199_254_740_992.0; // 2^53
+
+const RATE_RULE: &str = "must be finite and > 0 rad/s, at most 2π rad/s (one cycle per second; \
+     the paper's rates are π/150 to π/30)";
 
 struct Checker<'a> {
     config: &'a Config,
@@ -60,15 +83,51 @@ impl Checker<'_> {
     }
 }
 
+/// The key a calibration error is about, and its value as written.
+fn calibration_error_key(
+    e: &crate::wire::calibration::CalibrationError,
+    cal: &super::CalibrationConfig,
+) -> (String, String) {
+    use crate::wire::calibration::CalibrationError as E;
+    match *e {
+        E::Gain { channel, .. } => {
+            let i = usize::from(channel.saturating_sub(1)).min(2);
+            (
+                format!("backend.calibration.gain_v_per_v[{i}]"),
+                cal.gain_v_per_v[i].to_string(),
+            )
+        }
+        E::Offset { channel, .. }
+        | E::ZeroUnreachable { channel, .. }
+        | E::ZeroOutsideWindow { channel, .. } => {
+            let i = usize::from(channel.saturating_sub(1)).min(2);
+            (
+                format!("backend.calibration.offset_v[{i}]"),
+                cal.offset_v[i].to_string(),
+            )
+        }
+        E::Bits { bits, .. } => ("backend.calibration.dac_bits".to_owned(), bits.to_string()),
+        E::DacRange { .. } | E::Window { .. } => (
+            "backend.calibration.dac_min_v".to_owned(),
+            cal.dac_min_v.to_string(),
+        ),
+    }
+}
+
 pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
     let k = Checker { config: c };
 
     // [shell], paper eq:Dmatrix: D > 0, 0 < β ≤ 1, ν² < β, α > 0.
     let s = &c.shell;
-    k.positive(
+    k.check(
+        above_upto(
+            s.bending_stiffness_nm3,
+            0.0,
+            bounds::MAX_BENDING_STIFFNESS_NM3,
+        ),
         "shell.bending_stiffness_nm3",
         s.bending_stiffness_nm3,
-        " N·m",
+        "must lie in (0, 1000] N·m (physical bound; the paper's disk has 0.0183)",
     )?;
     k.check(
         above_upto(s.beta, 0.0, 1.0),
@@ -87,15 +146,55 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
             s.beta
         ),
     )?;
-    k.positive("shell.alpha", s.alpha, "")?;
-    k.positive("shell.radius_m", s.radius_m, " m")?;
-    k.positive("shell.thickness_m", s.thickness_m, " m")?;
-    k.finite("shell.plastic_curvature_per_m", s.plastic_curvature_per_m)?;
+    let (alpha_lo, alpha_hi) = bounds::ALPHA_RANGE;
+    k.check(
+        within(s.alpha, alpha_lo, alpha_hi),
+        "shell.alpha",
+        s.alpha,
+        "must lie in [1e-6, 1e6] (physical bound; the paper's shell has 1.08)",
+    )?;
+    k.check(
+        above_upto(s.radius_m, 0.0, bounds::MAX_RADIUS_M),
+        "shell.radius_m",
+        s.radius_m,
+        "must lie in (0, 10] m",
+    )?;
+    k.check(
+        above_upto(s.thickness_m, 0.0, s.radius_m),
+        "shell.thickness_m",
+        s.thickness_m,
+        "must be finite, > 0 and at most shell.radius_m (a thin shell)",
+    )?;
+    let max_kbar = bounds::MAX_CURVATURE_TIMES_RADIUS / s.radius_m;
+    k.check(
+        within(s.plastic_curvature_per_m.abs(), 0.0, max_kbar),
+        "shell.plastic_curvature_per_m",
+        s.plastic_curvature_per_m,
+        &format!(
+            "|k̄P| must be at most 2/shell.radius_m = {max_kbar} 1/m (|k̄P|·L ≤ 2: beyond it the \
+             uniform-curvature model of the disk does not hold; the paper's shell has 3.28)"
+        ),
+    )?;
 
-    // [actuators]
+    // [actuators]: the curvature the actuators alone can ask for at the amplifier's full
+    // swing stays within the model's range, |χ|·1500 V·L ≤ 2.
     let a = &c.actuators;
-    k.finite("actuators.chi1_per_v_m", a.chi1_per_v_m)?;
-    k.finite("actuators.chi2_per_v_m", a.chi2_per_v_m)?;
+    let max_chi = bounds::MAX_CURVATURE_TIMES_RADIUS / (HARD_MAX_V * s.radius_m);
+    for (key, chi) in [
+        ("actuators.chi1_per_v_m", a.chi1_per_v_m),
+        ("actuators.chi2_per_v_m", a.chi2_per_v_m),
+    ] {
+        k.check(
+            within(chi.abs(), 0.0, max_chi),
+            key,
+            chi,
+            &format!(
+                "|χ| must be at most 2/(1500 V · shell.radius_m) = {max_chi:.4e} 1/(V·m) (the \
+                 actuators alone would bend the disk beyond the model's range, |k|·L > 2; the \
+                 paper's MFCs have 2.46e-4 and 1.07e-4)"
+            ),
+        )?;
+    }
     for (i, d) in a.directions_rad.iter().enumerate() {
         k.finite(&format!("actuators.directions_rad[{i}]"), *d)?;
     }
@@ -108,8 +207,18 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
         w.amplitude_v,
         "must lie in (0, 1500] V",
     )?;
-    k.positive("waveform.rate_rad_per_s", w.rate_rad_per_s, " rad/s")?;
-    k.finite("waveform.phase0_rad", w.phase0_rad)?;
+    k.check(
+        above_upto(w.rate_rad_per_s, 0.0, bounds::MAX_RATE_RAD_PER_S),
+        "waveform.rate_rad_per_s",
+        w.rate_rad_per_s,
+        RATE_RULE,
+    )?;
+    k.check(
+        within(w.phase0_rad.abs(), 0.0, bounds::MAX_PHASE0_RAD),
+        "waveform.phase0_rad",
+        w.phase0_rad,
+        "must be finite with |phase0| ≤ 1e4 rad",
+    )?;
     if let (Some(_), Some(d)) = (w.cycles, w.duration_s) {
         return Err(k.fail(
             "waveform.duration_s",
@@ -245,6 +354,11 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
             cal.dac_max_v,
             "must be finite and above backend.calibration.dac_min_v",
         )?;
+        // Against the window (after [limits] was checked above).
+        if let Some(Err(e)) = c.windowed_calibration() {
+            let (key, value) = calibration_error_key(&e, cal);
+            return Err(k.fail(&key, value, e.to_string()));
+        }
     } else if b.kind != BackendKind::Sim {
         return Err(k.fail(
             "backend.kind",
@@ -277,7 +391,12 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
             "must not be empty",
         )?;
         for (i, r) in sw.rates_rad_per_s.iter().enumerate() {
-            k.positive(&format!("sweep.rates_rad_per_s[{i}]"), *r, " rad/s")?;
+            k.check(
+                above_upto(*r, 0.0, bounds::MAX_RATE_RAD_PER_S),
+                &format!("sweep.rates_rad_per_s[{i}]"),
+                r,
+                RATE_RULE,
+            )?;
         }
         k.check(
             !sw.amplitudes_v.is_empty(),

@@ -15,6 +15,41 @@ pub enum LogError {
         /// The operating system's error.
         source: io::Error,
     },
+    /// Another process holds the lock on the log file: another run is writing it.
+    #[error(
+        "log file {} is being written by another run (it holds the file's lock); give another --log",
+        path.display()
+    )]
+    Locked {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The disk filled while writing: the reserve was released, the failure recorded and the
+    /// file finished (see [`LogError::WriteFailed`]).
+    #[error("no space left on the device of {}", path.display())]
+    DiskFull {
+        /// The file.
+        path: PathBuf,
+    },
+    /// Writing failed during the run: records from the failure on were lost. `file_finished`
+    /// says whether the file still got its summary section (else a reader recovers it up to
+    /// its last closed chunk).
+    #[error(
+        "{cause}; {records_lost} records from t = {failed_at_s} s on were not written; {}",
+        if *file_finished { "the file was finished with a fault event" } else { "the file is readable up to its last closed chunk" }
+    )]
+    WriteFailed {
+        /// The file.
+        path: PathBuf,
+        /// The first error.
+        cause: Box<LogError>,
+        /// Run time of the last record written before the failure, s.
+        failed_at_s: f64,
+        /// Records not written.
+        records_lost: u64,
+        /// Whether the summary section and footer were still written.
+        file_finished: bool,
+    },
     /// The MCAP writer or reader reported an error.
     #[error("MCAP error in {}: {source}", path.display())]
     Mcap {

@@ -219,6 +219,8 @@ pub enum EventKind {
     SafeState,
     /// Records were dropped because the log queue was full.
     DroppedRecords,
+    /// Records were not written after a log failure (count in the detail).
+    RecordsLost,
     /// What the real-time setup obtained (SCHED_FIFO, mlockall, ...).
     Realtime,
     /// Anything else worth a line in the timeline.
@@ -240,6 +242,7 @@ impl EventKind {
             EventKind::Stop => "stop",
             EventKind::SafeState => "safe_state",
             EventKind::DroppedRecords => "dropped_records",
+            EventKind::RecordsLost => "records_lost",
             EventKind::Realtime => "realtime",
             EventKind::Info => "info",
         }

@@ -27,6 +27,7 @@ pub mod read;
 mod record;
 mod scene;
 mod sender;
+mod sink;
 mod summary;
 mod tracing_layer;
 mod writer;
@@ -43,6 +44,7 @@ pub use scene::{
     SceneUpdate, TriangleListPrimitive, Vector3,
 };
 pub use sender::LogSender;
+pub use sink::RESERVE_BYTES;
 pub use summary::{FaultEntry, PercentilesUs, RunSummary, summarize};
 pub use tracing_layer::{LogClock, McapTracingLayer};
 pub use writer::{CONFIG_METADATA_NAME, LogOptions, LogStats, LogWriter};

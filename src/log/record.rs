@@ -33,6 +33,13 @@ pub enum FaultReason {
     BackendProtocol,
     /// Any other backend failure.
     BackendOther,
+    /// The log's disk filled: the run stops, records from then on are lost.
+    LogDiskFull,
+    /// Writing the log failed: the run stops, records from then on are lost.
+    LogWriteError,
+    /// The control loop stopped running (stuck in a tick) and a stop signal found it so:
+    /// emergency 0 V, log finished, exit 1.
+    TickHung,
 }
 
 impl FaultReason {
@@ -45,6 +52,9 @@ impl FaultReason {
             FaultReason::BackendBusOff => "backend_bus_off",
             FaultReason::BackendProtocol => "backend_protocol",
             FaultReason::BackendOther => "backend_other",
+            FaultReason::LogDiskFull => "log_disk_full",
+            FaultReason::LogWriteError => "log_write_error",
+            FaultReason::TickHung => "tick_hung",
         }
     }
 }

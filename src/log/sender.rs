@@ -112,6 +112,22 @@ impl LogSender {
         self.shared.failed.load(Ordering::Relaxed)
     }
 
+    /// For a watchdog, when the producer thread is stuck: asks the writer thread to finish
+    /// the file now (what is queued is written first, then the summary section) and waits up
+    /// to `timeout` for it. Returns whether the file was closed in time. Blocks: never the
+    /// tick's call.
+    pub fn finish_now(&self, timeout: Duration) -> bool {
+        self.shared.stop.store(true, Ordering::Release);
+        let t0 = std::time::Instant::now();
+        while !self.shared.closed.load(Ordering::Acquire) {
+            if t0.elapsed() >= timeout {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        true
+    }
+
     /// Capacity of the queue, in records.
     pub fn capacity(&self) -> usize {
         self.shared.queue.capacity()

@@ -2,11 +2,10 @@
 //! MCAP file.
 
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -18,9 +17,10 @@ use super::messages::{
     ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, ShellMeasured, ShellState,
     TopicMessage,
 };
-use super::record::{EventDetail, EventRecord, Record};
+use super::record::{EventDetail, EventRecord, FaultReason, Record};
 use super::scene::SceneUpdate;
 use super::sender::{LogSender, Shared};
+use super::sink::LogFile;
 
 /// Name of the MCAP metadata record holding the run's validated configuration.
 pub const CONFIG_METADATA_NAME: &str = "config";
@@ -86,6 +86,7 @@ pub struct LogWriter {
     shared: Arc<Shared>,
     thread: Option<JoinHandle<Result<LogStats, LogError>>>,
     path: PathBuf,
+    has_disk_reserve: bool,
 }
 
 impl LogWriter {
@@ -105,6 +106,7 @@ impl LogWriter {
             });
         }
         let state = FileState::create(path, &options)?;
+        let has_disk_reserve = state.mcap_sink_has_reserve;
         let shared = Arc::new(Shared::new(options.queue_capacity));
         let thread_shared = shared.clone();
         let flush_interval = options.flush_interval;
@@ -128,6 +130,7 @@ impl LogWriter {
                 shared,
                 thread: Some(thread),
                 path: path.to_owned(),
+                has_disk_reserve,
             },
             sender,
         ))
@@ -141,6 +144,12 @@ impl LogWriter {
     /// The file being written.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// Whether a disk-space reserve is held for recording a full disk (none could be
+    /// allocated on a nearly full file system: a full disk then loses the file's end).
+    pub fn has_disk_reserve(&self) -> bool {
+        self.has_disk_reserve
     }
 
     /// Records dropped so far.
@@ -226,8 +235,14 @@ fn topic_index(rec: &Record) -> usize {
 
 /// The open MCAP file and the writer thread's bookkeeping.
 struct FileState {
-    mcap: mcap::Writer<BufWriter<File>>,
+    mcap: mcap::Writer<BufWriter<LogFile>>,
     path: PathBuf,
+    /// Set by the sink when the disk filled (its reserve released).
+    disk_full: Arc<AtomicBool>,
+    /// Whether the sink holds a disk-space reserve.
+    mcap_sink_has_reserve: bool,
+    /// The first write failure, once it happened.
+    failure: Option<Failure>,
     /// Channel id per topic index (`None`: scene channel not enabled).
     channels: [Option<u16>; N_TOPICS],
     sequences: [u32; N_TOPICS],
@@ -239,8 +254,18 @@ struct FileState {
     dirty: bool,
 }
 
+/// A write failure and what followed it.
+struct Failure {
+    cause: LogError,
+    failed_at_s: f64,
+    /// Records the writer took from the queue after the failure (not written).
+    drained: u64,
+    /// The senders' drop count at the failure (later drops are records lost too).
+    dropped_before: u64,
+}
+
 fn register<T: TopicMessage>(
-    mcap: &mut mcap::Writer<BufWriter<File>>,
+    mcap: &mut mcap::Writer<BufWriter<LogFile>>,
     path: &Path,
 ) -> Result<u16, LogError> {
     let mcap_err = |source| LogError::Mcap {
@@ -266,10 +291,9 @@ impl FileState {
             path: path.to_owned(),
             source,
         };
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(create_err)?;
-        }
-        let file = File::create(path).map_err(create_err)?;
+        let file = LogFile::create(path)?;
+        let disk_full = file.disk_full_flag();
+        let mcap_sink_has_reserve = file.has_reserve();
         let mcap_err = |source| LogError::Mcap {
             path: path.to_owned(),
             source,
@@ -282,7 +306,10 @@ impl FileState {
             .profile("")
             .library(concat!("precess/", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::with_capacity(256 * 1024, file))
-            .map_err(mcap_err)?;
+            .map_err(|e| match e {
+                mcap::McapError::Io(source) => create_err(source),
+                other => mcap_err(other),
+            })?;
         let mut channels = [None; N_TOPICS];
         channels[0] = Some(register::<ActuationCommand>(&mut mcap, path)?);
         channels[1] = Some(register::<DacWrite>(&mut mcap, path)?);
@@ -304,6 +331,9 @@ impl FileState {
         Ok(Self {
             mcap,
             path: path.to_owned(),
+            disk_full,
+            mcap_sink_has_reserve,
+            failure: None,
             channels,
             sequences: [0; N_TOPICS],
             buf: Vec::with_capacity(4096),
@@ -403,6 +433,85 @@ impl FileState {
         Ok(())
     }
 
+    /// After a write: an error, or a full disk (the write itself succeeded on the released
+    /// reserve), puts the writer in its failure mode.
+    fn check(&mut self, result: Result<(), LogError>, shared: &Shared) {
+        match result {
+            Err(e) => self.fail(e, shared),
+            Ok(()) if self.disk_full.load(Ordering::Acquire) => {
+                let cause = LogError::DiskFull {
+                    path: self.path.clone(),
+                };
+                self.fail(cause, shared);
+            }
+            Ok(()) => {}
+        }
+    }
+
+    /// The failure mode: the senders are told (`failed`, and `closed` so that nothing waits
+    /// for the queue), nothing more is written but the fault itself — where the file can still
+    /// take it — and, at the stop, the count of records lost and the summary section.
+    fn fail(&mut self, cause: LogError, shared: &Shared) {
+        if self.failure.is_some() {
+            return;
+        }
+        shared.failed.store(true, Ordering::Release);
+        shared.closed.store(true, Ordering::Release);
+        let reason = if self.disk_full.load(Ordering::Acquire) {
+            FaultReason::LogDiskFull
+        } else {
+            FaultReason::LogWriteError
+        };
+        self.failure = Some(Failure {
+            cause,
+            failed_at_s: self.last_t_s,
+            drained: 0,
+            dropped_before: shared.dropped.load(Ordering::Relaxed),
+        });
+        let rec = Record::Event {
+            log_time_ns: self.last_log_time_ns,
+            msg: EventRecord::new(
+                self.last_t_s,
+                EventKind::Fault,
+                EventDetail::Fault {
+                    channel: None,
+                    reason,
+                },
+            ),
+        };
+        // Best effort: after an I/O error the MCAP writer refuses further writes.
+        if self.write(&rec).is_ok() {
+            let _ = self.flush();
+        }
+    }
+
+    /// Finishes a failed file as far as it goes and returns the error for
+    /// [`LogWriter::finish`].
+    fn finish_failed(mut self, f: Failure, shared: &Shared) -> LogError {
+        let records_lost = f.drained
+            + shared
+                .dropped
+                .load(Ordering::Relaxed)
+                .saturating_sub(f.dropped_before);
+        let rec = Record::Event {
+            log_time_ns: self.last_log_time_ns,
+            msg: EventRecord::new(
+                self.last_t_s,
+                EventKind::RecordsLost,
+                EventDetail::Count { n: records_lost },
+            ),
+        };
+        let path = self.path.clone();
+        let file_finished = self.write(&rec).is_ok() && self.finish().is_ok();
+        LogError::WriteFailed {
+            path,
+            cause: Box::new(f.cause),
+            failed_at_s: f.failed_at_s,
+            records_lost,
+            file_finished,
+        }
+    }
+
     fn finish(mut self) -> Result<LogStats, LogError> {
         if let Err(e) = self.mcap.finish() {
             return Err(self.mcap_err(e));
@@ -411,11 +520,12 @@ impl FileState {
             path: path.to_owned(),
             source,
         };
-        let file = self
+        let sink = self
             .mcap
             .into_inner()
             .into_inner()
             .map_err(|e| io_err(&self.path, e.into_error()))?;
+        let file = sink.file();
         file.sync_all().map_err(|e| io_err(&self.path, e))?;
         let bytes = file.metadata().map_err(|e| io_err(&self.path, e))?.len();
         Ok(LogStats {
@@ -444,26 +554,46 @@ fn run(
         let mut popped = 0;
         while popped < BATCH {
             let Some(rec) = shared.queue.pop() else { break };
-            state.write(&rec)?;
             popped += 1;
+            if let Some(f) = &mut state.failure {
+                f.drained += 1;
+                continue;
+            }
+            let written = state.write(&rec);
+            state.check(written, shared);
         }
         let drained = popped < BATCH;
+        if drained && stopping {
+            return match state.failure.take() {
+                None => {
+                    let dropped = shared.dropped.load(Ordering::Relaxed);
+                    if dropped != reported_dropped {
+                        state.write_dropped(dropped)?;
+                    }
+                    state.finish()
+                }
+                Some(f) => Err(state.finish_failed(f, shared)),
+            };
+        }
+        if state.failure.is_some() {
+            if popped == 0 {
+                std::thread::park_timeout(Duration::from_millis(1));
+            }
+            continue;
+        }
         let flush_due = state.dirty && last_flush.elapsed() >= flush_interval;
         let flush_asked = drained && flush_ticket > shared.flush_done.load(Ordering::Acquire);
-        if flush_due || flush_asked || (drained && stopping) {
+        if flush_due || flush_asked {
             let dropped = shared.dropped.load(Ordering::Relaxed);
             if dropped != reported_dropped {
-                state.write_dropped(dropped)?;
+                let written = state.write_dropped(dropped);
+                state.check(written, shared);
                 reported_dropped = dropped;
             }
-        }
-        if drained && stopping {
-            return state.finish();
-        }
-        if flush_due || flush_asked {
-            state.flush()?;
+            let flushed = state.flush();
+            state.check(flushed, shared);
             last_flush = Instant::now();
-            if flush_asked {
+            if flush_asked && state.failure.is_none() {
                 shared.flush_done.store(flush_ticket, Ordering::Release);
             }
         }

@@ -12,6 +12,11 @@
 //!   0x6411 with `bits = 16`) or offset binary (`[0, 2^bits − 1]`).
 //! - Rounding: to the nearest code (halves away from zero), then clamped into the code range;
 //!   a clamped result is flagged `saturated`.
+//! - Window ([`Calibration::with_window`]): the high-voltage interval the codes may stand
+//!   for (the amplifier's hard window ∩ `[limits]`). Checked once: the code nearest 0 V
+//!   must stand for a voltage within half a step of 0 V and inside the window (else the
+//!   "safe state" would not be safe). Then every conversion rounds toward the inside at the
+//!   edges: a code never stands for a voltage outside the window.
 //!
 //! Pure: no I/O, no allocation.
 
@@ -108,6 +113,48 @@ pub enum CalibrationError {
         /// The value.
         bits: u8,
     },
+    /// The window is empty, not finite, or does not contain 0 V.
+    #[error("window [{min_v}, {max_v}] V must be finite, contain 0 V and have min < max")]
+    Window {
+        /// Low end, V.
+        min_v: f64,
+        /// High end, V.
+        max_v: f64,
+    },
+    /// The code nearest 0 V does not stand for (about) 0 V: the safe state would output
+    /// `zero_code_hv_v`.
+    #[error(
+        "channel {channel}: the code nearest 0 V ({zero_code}) stands for {zero_code_hv_v} V, \
+         more than half a quantisation step ({half_step_v} V) from 0 V: the safe state would \
+         not be 0 V (check amp_offset_v and the DAC range)"
+    )]
+    ZeroUnreachable {
+        /// Channel, 1-based.
+        channel: u8,
+        /// The code nearest 0 V.
+        zero_code: i32,
+        /// The voltage it stands for, V.
+        zero_code_hv_v: f64,
+        /// Half a step, V.
+        half_step_v: f64,
+    },
+    /// The code nearest 0 V stands for a voltage outside the window.
+    #[error(
+        "channel {channel}: the code nearest 0 V ({zero_code}) stands for {zero_code_hv_v} V, \
+         outside the window [{min_v}, {max_v}] V: the safe state would leave the window"
+    )]
+    ZeroOutsideWindow {
+        /// Channel, 1-based.
+        channel: u8,
+        /// The code nearest 0 V.
+        zero_code: i32,
+        /// The voltage it stands for, V.
+        zero_code_hv_v: f64,
+        /// Window low end, V.
+        min_v: f64,
+        /// Window high end, V.
+        max_v: f64,
+    },
 }
 
 impl ChannelCalibration {
@@ -165,25 +212,42 @@ impl ChannelCalibration {
         self.amp_gain_v_per_v * self.code_to_input_v(code) + self.amp_offset_v
     }
 
-    fn hv_to_code(&self, hv_volts: f64) -> CodeResult {
+    fn hv_to_code(&self, hv_volts: f64, window: Option<(f64, f64)>) -> CodeResult {
         let (lo, hi) = self.code_range();
         if !hv_volts.is_finite() {
-            let zero = self.hv_to_code(0.0);
+            let zero = self.hv_to_code(0.0, window);
             return CodeResult {
                 saturated: true,
                 non_finite: true,
                 ..zero
             };
         }
-        let v_in = (hv_volts - self.amp_offset_v) / self.amp_gain_v_per_v;
+        let request = match window {
+            Some((w_lo, w_hi)) => hv_volts.clamp(w_lo, w_hi),
+            None => hv_volts,
+        };
+        let v_in = (request - self.amp_offset_v) / self.amp_gain_v_per_v;
         let steps = ((v_in - self.dac_min_v) / self.step_input_v()).round();
-        let (code, saturated) = if steps < 0.0 {
+        let (mut code, saturated) = if steps < 0.0 {
             (lo, true)
         } else if steps > f64::from(hi - lo) {
             (hi, true)
         } else {
             (lo + steps as i32, false)
         };
+        if let Some((w_lo, w_hi)) = window {
+            // Round toward the inside: at most one step back (the request is inside and
+            // rounding moved it by at most half a step), and never out of the code range.
+            let hv = self.code_to_hv(code);
+            let inward = if (hv > w_hi) == (self.amp_gain_v_per_v > 0.0) {
+                -1
+            } else {
+                1
+            };
+            if (hv > w_hi || hv < w_lo) && (lo..=hi).contains(&(code + inward)) {
+                code += inward;
+            }
+        }
         CodeResult {
             code,
             saturated,
@@ -226,6 +290,8 @@ pub struct CodeResult {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Calibration {
     channels: [ChannelCalibration; 3],
+    /// The high-voltage window the codes may stand for (`None`: any code of the DAC).
+    window: Option<(f64, f64)>,
 }
 
 impl Calibration {
@@ -238,7 +304,58 @@ impl Calibration {
         for (i, c) in channels.iter().enumerate() {
             c.validate(i as u8 + 1)?;
         }
-        Ok(Self { channels })
+        Ok(Self {
+            channels,
+            window: None,
+        })
+    }
+
+    /// Restricts the codes to those standing for voltages in `[min_v, max_v]` (the hard
+    /// window ∩ `[limits]`), after checking that the code nearest 0 V stands for a voltage
+    /// within half a step of 0 V and inside the window.
+    ///
+    /// # Errors
+    /// [`CalibrationError::Window`], [`CalibrationError::ZeroUnreachable`] or
+    /// [`CalibrationError::ZeroOutsideWindow`], naming the channel and the figures.
+    pub fn with_window(self, min_v: f64, max_v: f64) -> Result<Self, CalibrationError> {
+        if !(min_v.is_finite() && max_v.is_finite() && min_v <= 0.0 && 0.0 <= max_v)
+            || min_v >= max_v
+        {
+            return Err(CalibrationError::Window { min_v, max_v });
+        }
+        for ch in Channel::ALL {
+            let c = self.channel(ch);
+            let zero = c.hv_to_code(0.0, None);
+            let channel = ch.index() as u8 + 1;
+            let half_step_v = self.quantisation_step_hv_volts(ch) / 2.0;
+            // A relative hair of slack: an exact half step is reachable.
+            if zero.quantised_hv_volts.abs() > half_step_v * (1.0 + 1e-12) {
+                return Err(CalibrationError::ZeroUnreachable {
+                    channel,
+                    zero_code: zero.code,
+                    zero_code_hv_v: zero.quantised_hv_volts,
+                    half_step_v,
+                });
+            }
+            if !(min_v..=max_v).contains(&zero.quantised_hv_volts) {
+                return Err(CalibrationError::ZeroOutsideWindow {
+                    channel,
+                    zero_code: zero.code,
+                    zero_code_hv_v: zero.quantised_hv_volts,
+                    min_v,
+                    max_v,
+                });
+            }
+        }
+        Ok(Self {
+            window: Some((min_v, max_v)),
+            ..self
+        })
+    }
+
+    /// The window the codes are restricted to, if any.
+    pub fn window(&self) -> Option<(f64, f64)> {
+        self.window
     }
 
     /// The parameters of one channel.
@@ -246,9 +363,11 @@ impl Calibration {
         &self.channels[ch.index()]
     }
 
-    /// High voltage → code, rounded to nearest and saturated (see [`CodeResult`]).
+    /// High voltage → code, rounded to nearest and saturated (see [`CodeResult`]); with a
+    /// [window](Self::with_window), the request is clamped into it and the code rounded
+    /// toward its inside.
     pub fn volts_to_code(&self, ch: Channel, hv_volts: f64) -> CodeResult {
-        self.channel(ch).hv_to_code(hv_volts)
+        self.channel(ch).hv_to_code(hv_volts, self.window)
     }
 
     /// All three channels at once.

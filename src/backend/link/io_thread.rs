@@ -334,6 +334,22 @@ impl DacBackend for HwBackend {
         Ok(())
     }
 
+    fn emergency_stop(&self) -> Option<super::super::EmergencyStop> {
+        let shared = self.shared.clone();
+        Some(super::super::EmergencyStop::new(move || {
+            while shared.queue.pop().is_some() {}
+            let req = shared.safe_req.fetch_add(1, Ordering::SeqCst) + 1;
+            let t0 = Instant::now();
+            while shared.safe_done.load(Ordering::SeqCst) < req {
+                if shared.exited.load(Ordering::SeqCst) || t0.elapsed() > SAFE_STATE_TIMEOUT {
+                    return false;
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            true
+        }))
+    }
+
     fn safe_state(&mut self) -> Result<(), BackendError> {
         while self.shared.queue.pop().is_some() {}
         let req = self.shared.safe_req.fetch_add(1, Ordering::SeqCst) + 1;

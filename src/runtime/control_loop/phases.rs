@@ -91,9 +91,14 @@ impl LoopState<'_> {
         stop: &StopSignal,
         progress: &Progress,
     ) -> ControlFlow<LoopExit> {
-        // 1. Signals.
+        // 1. Signals, and the log's health: a failed log (write error, full disk) stops the
+        // run softly — nothing it does from then on would be recorded.
         let signals = stop.count();
-        let stop_due = self.settings.stop_at_tick.is_some_and(|s| t.tick >= s);
+        if !self.report.log_failed && self.logger.failed() {
+            self.report.log_failed = true;
+        }
+        let stop_due =
+            self.report.log_failed || self.settings.stop_at_tick.is_some_and(|s| t.tick >= s);
         match SignalStep::decide(signals, stop_due, self.stop_requested) {
             SignalStep::ZeroNow => {
                 return ControlFlow::Break(self.zero_now(t, backend, actuator, signals));

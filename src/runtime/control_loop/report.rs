@@ -54,4 +54,7 @@ pub struct LoopReport {
     pub slew_limited_ticks: [u64; 3],
     /// Non-finite commands replaced by 0 V.
     pub nonfinite_commands: u64,
+    /// The log failed during the run (write error, full disk): the loop stopped softly; the
+    /// run is a failure whatever [`exit`](Self::exit) says.
+    pub log_failed: bool,
 }

@@ -37,6 +37,12 @@ impl Logger<'_> {
         self.send(Record::event(log_time_ns, t_s, kind, detail));
     }
 
+    /// Whether the log writer failed (a write error or a full disk): one atomic load.
+    #[inline]
+    pub(super) fn failed(&self) -> bool {
+        self.sender.is_some_and(LogSender::writer_failed)
+    }
+
     /// A backend `fault` event (no channel).
     #[inline]
     pub(super) fn backend_fault(&self, log_time_ns: u64, t_s: f64, kind: ErrorKind) {
@@ -182,6 +188,7 @@ impl<'a> LoopState<'a> {
                 clamped_ticks: [0; 3],
                 slew_limited_ticks: [0; 3],
                 nonfinite_commands: 0,
+                log_failed: false,
             },
             stats,
             chain: ChainTally::default(),
