@@ -7,6 +7,8 @@ mod progress;
 mod run;
 mod scene;
 mod sweep;
+#[cfg(debug_assertions)]
+mod test_hooks;
 mod uc;
 
 /// Exit code for bad input (config, argument, file).

@@ -202,6 +202,8 @@ fn open_log(p: &Prepared) -> Result<Option<(LogWriter, LogSender, PathBuf)>, Cli
 /// Runs `precess run`: every check first (exit 2), then the log (exit 2 for a bad path),
 /// then the backend (hardware handshake), then the loop.
 pub fn run(a: RunArgs) -> CliResult {
+    precess::runtime::signals::ignore_signals()
+        .map_err(|e| CliError::failure(format!("cannot set the signal dispositions: {e}")))?;
     let prepared = prepare(&a)?;
     let log = open_log(&prepared)?;
     let Prepared {
@@ -242,7 +244,7 @@ pub fn run(a: RunArgs) -> CliResult {
     )
     .map_err(|e| CliError::failure(format!("cannot install the signal handlers: {e}")))?;
 
-    let mut backend = match backend.open() {
+    let backend = match backend.open() {
         Ok(b) => b,
         Err(e) => {
             let message = format!("{e}; nothing was written beyond the start-up");
@@ -260,6 +262,9 @@ pub fn run(a: RunArgs) -> CliResult {
         }
     };
 
+    #[cfg(debug_assertions)]
+    let backend = super::test_hooks::wrap(backend);
+    let mut backend = backend;
     if let Ok(mut slot) = emergency.lock() {
         *slot = backend.emergency_stop();
     }
@@ -407,6 +412,7 @@ fn emergency_action(
 
 fn print_report(r: &LoopReport, log: &str, written: u64, dropped: u64, wall: Duration) {
     let how = match &r.exit {
+        _ if r.log_failed => "STOPPED (the log failed)".to_owned(),
         LoopExit::Completed => "completed".to_owned(),
         LoopExit::Stopped { signals } => format!("stopped by {signals} signal(s)"),
         LoopExit::Fault { .. } => "FAULT".to_owned(),

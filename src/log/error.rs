@@ -35,7 +35,7 @@ pub enum LogError {
     /// says whether the file still got its summary section (else a reader recovers it up to
     /// its last closed chunk).
     #[error(
-        "{cause}; {records_lost} records from t = {failed_at_s} s on were not written; {}",
+        "{cause}; {records_lost} records from t = {failed_at_s:.3} s on were not written; {}",
         if *file_finished { "the file was finished with a fault event" } else { "the file is readable up to its last closed chunk" }
     )]
     WriteFailed {

@@ -97,6 +97,11 @@ pub struct RunSummary {
     pub last_command_t_s: Option<f64>,
     /// Messages on known topics whose JSON could not be decoded.
     pub undecodable: u64,
+    /// The log failed during the run (a `fault` event with reason `log_disk_full` or
+    /// `log_write_error`): its run time and reason. Records after it were not written.
+    pub log_failure: Option<FaultEntry>,
+    /// Records not written after a log failure (the `records_lost` event).
+    pub records_lost: u64,
 }
 
 /// Reads the log at `path` and summarises it. Fails only if the file cannot be read or is
@@ -171,6 +176,8 @@ struct Accumulator {
     last_out_v: Option<[f64; 3]>,
     last_command_t_s: Option<f64>,
     undecodable: u64,
+    log_failure: Option<FaultEntry>,
+    records_lost: u64,
 }
 
 impl Default for Accumulator {
@@ -195,6 +202,8 @@ impl Default for Accumulator {
             last_out_v: None,
             last_command_t_s: None,
             undecodable: 0,
+            log_failure: None,
+            records_lost: 0,
         }
     }
 }
@@ -283,12 +292,22 @@ impl Accumulator {
                 .map(|ev| {
                     match ev.kind.as_str() {
                         "snap" => self.snap_events += 1,
-                        "fault" => self.faults.push(FaultEntry {
-                            t_s: ev.t_s.unwrap_or(f64::NAN),
-                            detail: ev.detail.clone().unwrap_or_default(),
-                        }),
+                        "fault" => {
+                            let entry = FaultEntry {
+                                t_s: ev.t_s.unwrap_or(f64::NAN),
+                                detail: ev.detail.clone().unwrap_or_default(),
+                            };
+                            if self.log_failure.is_none() && entry.detail.contains("reason=log_") {
+                                self.log_failure = Some(entry.clone());
+                            }
+                            self.faults.push(entry);
+                        }
                         "dropped_records" => {
                             self.dropped = self.dropped.max(dropped_count(&ev).unwrap_or(0));
+                        }
+                        "records_lost" => {
+                            self.records_lost =
+                                self.records_lost.max(dropped_count(&ev).unwrap_or(0));
                         }
                         _ => {}
                     }
@@ -345,6 +364,8 @@ impl Accumulator {
             last_out_v: self.last_out_v,
             last_command_t_s: self.last_command_t_s,
             undecodable: self.undecodable,
+            log_failure: self.log_failure,
+            records_lost: self.records_lost,
             config: self.config,
             message_counts: self.counts,
             events: self.events,
@@ -436,6 +457,14 @@ impl fmt::Display for RunSummary {
             }
         }
         writeln!(f, "dropped      {} records", self.dropped_records)?;
+        if let Some(lf) = &self.log_failure {
+            writeln!(
+                f,
+                "LOG FAILED   at t = {:.6} s ({}): {} records after it were not written; the \
+                 run stopped softly to 0 V, which this file does not show",
+                lf.t_s, lf.detail, self.records_lost
+            )?;
+        }
         if self.undecodable > 0 {
             writeln!(f, "undecodable  {} messages", self.undecodable)?;
         }

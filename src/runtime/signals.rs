@@ -53,7 +53,13 @@ const IGNORED: [nix::sys::signal::Signal; 6] = {
     [SIGUSR1, SIGUSR2, SIGTSTP, SIGTTIN, SIGTTOU, SIGXFSZ]
 };
 
-fn ignore_signals() -> std::io::Result<()> {
+/// Ignores the signals of the module docs for the whole process. [`watch`] does it too;
+/// call it first where files are written before the watcher starts (a file-size limit
+/// raises SIGXFSZ at the first write past it).
+///
+/// # Errors
+/// The disposition could not be set.
+pub fn ignore_signals() -> std::io::Result<()> {
     use nix::sys::signal::{SigHandler, signal};
     for s in IGNORED {
         // SAFETY: installing SIG_IGN runs no code of ours in signal context.
