@@ -47,6 +47,16 @@ impl DacBackend for SimBackend {
 
     fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
         self.shell.apply(tick, volts);
+        if self.shell.budget_exceeded() {
+            return Err(BackendError::new(
+                crate::backend::ErrorKind::Other,
+                BackendKind::Sim,
+                format!(
+                    "the shell model ran out of its iteration budget at tick {tick}: the \
+                     target curvature cannot be followed (parameters outside the model's range)"
+                ),
+            ));
+        }
         Ok(())
     }
 

@@ -43,6 +43,13 @@ pub use super::inertia::{j_k, j_phi};
 pub const MAX_OMEGA_H: f64 = 0.02;
 /// Largest θ motion of one RK4 sub-step, rad.
 pub const MAX_THETA_STEP_RAD: f64 = 0.005;
+/// Hard budget of RK4 sub-steps in one [`DynamicShell::step`] (an ordinary tick takes a
+/// few, a snap-through a few dozen): the sub-step rules asking for more (a stiffness or a
+/// speed no physical shell has) flag [`DynamicStep::budget_exceeded`].
+pub const MAX_SUBSTEPS: u32 = 10_000;
+/// Hard budget of inertia-integral work in one step, in quadrature points (sub-steps × 4
+/// stages × the cost of one evaluation): about 0.1 s at the most, 100× an ordinary snap.
+pub const MAX_STEP_WORK: u64 = 2_000_000;
 
 /// The 1-DOF dynamic shell.
 #[derive(Debug, Clone)]
@@ -71,6 +78,11 @@ pub struct DynamicStep {
     pub fold: Option<super::tracker::Snap>,
     /// RK4 sub-steps used.
     pub substeps: u32,
+    /// The sub-step rules asked for more than [`MAX_SUBSTEPS`] (or [`MAX_STEP_WORK`]), or the
+    /// quasi-static branch
+    /// alongside ran out of its budget: the step was not taken (the state stays). A fault
+    /// for the caller.
+    pub budget_exceeded: bool,
 }
 
 impl DynamicShell {
@@ -195,7 +207,8 @@ impl DynamicShell {
 
     /// Advances by `dt_s` while k̄ moves linearly to `kbar_voigt`.
     pub fn step(&mut self, kbar_voigt: [f64; 3], dt_s: f64) -> DynamicStep {
-        let fold = self.qs.step(kbar_voigt).snap;
+        let qs = self.qs.step(kbar_voigt);
+        let fold = qs.snap;
         let k0 = self.kbar;
         let two_d = 2.0 * self.shell.bending_stiffness_nm3;
         let pot_end = Potential::from_voigt(&self.cone, kbar_voigt);
@@ -212,7 +225,24 @@ impl DynamicShell {
         if speed * dt_s > MAX_THETA_STEP_RAD {
             n = n.max((speed * dt_s / MAX_THETA_STEP_RAD).ceil() as u32);
         }
-        let n = n.min(100_000);
+        let k_now = self.basis.rates(&pot_end, self.theta).k;
+        let work = u64::from(n) * 4 * self.disk.evaluation_cost(k_now);
+        if n > MAX_SUBSTEPS
+            || work > MAX_STEP_WORK
+            || !(omega.is_finite() && speed.is_finite())
+            || qs.budget_exceeded
+        {
+            // A stiffness or a speed no physical shell has: no step at all (integrating
+            // MAX_SUBSTEPS of it would take seconds and mean nothing). The state stays.
+            self.last_substeps = 0;
+            return DynamicStep {
+                theta_unwrapped: self.theta,
+                theta_dot: self.theta_dot,
+                fold,
+                substeps: 0,
+                budget_exceeded: true,
+            };
+        }
         let h = dt_s / n as f64;
         let accel = |s: f64, th: f64, om: f64| -> f64 {
             let k = if s >= 1.0 {
@@ -250,6 +280,7 @@ impl DynamicShell {
             theta_dot: om,
             fold,
             substeps: n,
+            budget_exceeded: false,
         }
     }
 }

@@ -137,6 +137,17 @@ impl DiskInertia {
         }
     }
 
+    /// The work of one [`integrals`](Self::integrals) call at `k_per_m`, in quadrature points
+    /// (the series branch counts as 32): what a caller with a work budget charges for it.
+    pub fn evaluation_cost(&self, k_per_m: f64) -> u64 {
+        let kl = k_per_m * self.radius_m;
+        if kl.abs() <= 2.0 {
+            32
+        } else {
+            24 + 2 * (kl.abs().ceil().min(1012.0) as u64)
+        }
+    }
+
     /// The series branch (valid for any k, accurate for kL ≲ 3).
     pub fn series(&self, k_per_m: f64) -> Integrals {
         let l = self.radius_m;
@@ -216,7 +227,8 @@ fn f3(z: f64) -> (f64, f64) {
 pub fn quadrature(k_per_m: f64, radius_m: f64) -> Integrals {
     let l = radius_m;
     let kl = k_per_m * l;
-    let n = (24 + 2 * kl.abs().ceil() as usize).min(2048);
+    // min before the cast: a huge (or non-finite) kL must not overflow the count.
+    let n = 24 + 2 * (kl.abs().ceil().min(1012.0) as usize);
     let (mut jp, mut djp, mut jk, mut djk) = (0.0, 0.0, 0.0, 0.0);
     for i in 1..=n {
         let ang = PI * i as f64 / (n + 1) as f64;

@@ -63,6 +63,7 @@ pub struct SimulatedShell {
     last_tick: Option<u64>,
     sample: ShellSample,
     volts: [f64; 3],
+    budget_exceeded: bool,
 }
 
 impl SimulatedShell {
@@ -108,6 +109,7 @@ impl SimulatedShell {
             last_tick: None,
             sample: ShellSample::default(),
             volts: [0.0; 3],
+            budget_exceeded: false,
         };
         let theta = me.theta();
         me.sample = me.sample_at(k0, theta, None);
@@ -159,12 +161,13 @@ impl SimulatedShell {
         let kbar = self.piezo.kbar_voigt(volts);
         let ticks = self.last_tick.map_or(1, |l| tick.saturating_sub(l).max(1));
         let dt_s = ticks as f64 / self.tick_rate_hz;
-        let (theta, snap) = match &mut self.shell {
+        let (theta, snap, over_budget) = match &mut self.shell {
             Shell::QuasiStatic(t) => {
                 let out = t.step(kbar);
                 (
                     out.theta_unwrapped,
                     out.snap.map(|s| (s.fraction, s.dtheta())),
+                    out.budget_exceeded,
                 )
             }
             Shell::Dynamic(d) => {
@@ -172,12 +175,23 @@ impl SimulatedShell {
                 (
                     out.theta_unwrapped,
                     out.fold.map(|s| (s.fraction, s.dtheta())),
+                    out.budget_exceeded,
                 )
             }
         };
+        self.budget_exceeded |= over_budget;
         self.last_tick = Some(tick);
         self.volts = volts;
         self.sample = self.sample_at(kbar, theta, snap);
+    }
+}
+
+impl SimulatedShell {
+    /// Whether any step so far ran out of the model's iteration budget
+    /// ([`super::tracker::MAX_STEP_ITERATIONS`], [`super::dynamic::MAX_SUBSTEPS`]): the
+    /// state is then not to be trusted. A fault for the caller.
+    pub fn budget_exceeded(&self) -> bool {
+        self.budget_exceeded
     }
 }
 

@@ -30,6 +30,11 @@ pub const FOLD_RESOLUTION: f64 = 1e-9;
 /// That is continuation, not a snap-through. Real snaps are far larger (1.8 rad at 700 V for
 /// the paper's shell; still 0.06 rad 0.8 V below V̄**, shrinking like √(V̄** − V̄)).
 pub const MIN_SNAP_RAD: f64 = 1e-4;
+/// Hard budget of continuation attempts in one [`QuasiStaticTracker::step`] (an ordinary step
+/// takes one to three, a fold about a hundred): past it the step gives up, flags
+/// [`StepOutcome::budget_exceeded`] and keeps the last state reached, so no input can make
+/// a tick run forever.
+pub const MAX_STEP_ITERATIONS: u32 = 10_000;
 
 /// A snap-through found during a step.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -58,6 +63,9 @@ pub struct StepOutcome {
     pub snap: Option<Snap>,
     /// Number of snaps in the step (more than one only for very coarse steps).
     pub snap_count: u32,
+    /// The step ran out of its iteration budget ([`MAX_STEP_ITERATIONS`]) before reaching
+    /// the new target: θ is the last state reached. A fault for the caller, not a result.
+    pub budget_exceeded: bool,
 }
 
 /// Follows one stable branch.
@@ -183,7 +191,20 @@ impl QuasiStaticTracker {
         let mut first: Option<Snap> = None;
         let mut count = 0u32;
         let mut theta = self.theta;
+        let mut iterations = 0u32;
         while done < 1.0 {
+            iterations += 1;
+            if iterations > MAX_STEP_ITERATIONS {
+                // Keep the state actually reached, on the target it corresponds to.
+                self.theta = theta;
+                self.kbar = lerp(done);
+                return StepOutcome {
+                    theta_unwrapped: theta,
+                    snap: first,
+                    snap_count: count,
+                    budget_exceeded: true,
+                };
+            }
             let s = (done + ds).min(1.0);
             let pot = Potential::from_voigt(&self.cone, lerp(s));
             if let Some(th) = continue_branch(&pot, theta) {
@@ -219,6 +240,7 @@ impl QuasiStaticTracker {
             theta_unwrapped: theta,
             snap: first,
             snap_count: count,
+            budget_exceeded: false,
         }
     }
 }
