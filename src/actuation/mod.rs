@@ -6,6 +6,7 @@
 
 pub mod chain;
 pub mod ramp;
+pub mod shape;
 pub mod waveform;
 
 pub use chain::{
@@ -13,6 +14,7 @@ pub use chain::{
     SAFE_V, SafetyChain,
 };
 pub use ramp::{Envelope, seconds_to_ticks};
+pub use shape::Shape;
 pub use waveform::Cardioid;
 
 /// One tick's command: what was asked and what the chain let through.
@@ -37,6 +39,7 @@ pub struct Actuator {
     pub envelope: Envelope,
     chain: SafetyChain,
     tick_rate_hz: f64,
+    shape: Shape,
 }
 
 impl Actuator {
@@ -48,7 +51,19 @@ impl Actuator {
             envelope,
             chain,
             tick_rate_hz,
+            shape: Shape::Cardioid,
         }
+    }
+
+    /// The same actuator with the voltage law of `shape` (default: the cardioid).
+    pub fn with_shape(mut self, shape: Shape) -> Self {
+        self.shape = shape;
+        self
+    }
+
+    /// The shape of the voltage law.
+    pub fn shape(&self) -> Shape {
+        self.shape
     }
 
     /// The tick rate, Hz.
@@ -66,8 +81,19 @@ impl Actuator {
     #[inline]
     pub fn command(&mut self, tick: u64) -> Command {
         let phase_rad = self.waveform.phase_rad(tick, self.tick_rate_hz);
+        self.command_at_phase(tick, phase_rad)
+    }
+
+    /// Computes tick `tick` at the phase `phase_rad` given by the caller (the servo) instead
+    /// of the waveform's schedule: law × envelope → the same safety chain. Same contract as
+    /// [`command`](Self::command).
+    #[inline]
+    pub fn command_at_phase(&mut self, tick: u64, phase_rad: f64) -> Command {
         let envelope = self.envelope.value(tick);
-        let v = self.waveform.volts_at_phase(phase_rad);
+        let v = match self.shape {
+            Shape::Cardioid => self.waveform.volts_at_phase(phase_rad),
+            shape => shape.volts_at_phase(self.waveform.amplitude_v, phase_rad),
+        };
         let raw_v = [v[0] * envelope, v[1] * envelope, v[2] * envelope];
         let out = self.chain.process(raw_v);
         Command {

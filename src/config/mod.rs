@@ -22,6 +22,7 @@ mod backend;
 pub mod embedded;
 mod error;
 mod model_params;
+mod servo;
 mod source;
 mod validate;
 
@@ -40,6 +41,10 @@ pub use backend::{
     SerialConfig, SlcanConfig, calibration_from,
 };
 pub use error::ConfigError;
+pub use servo::{
+    FeedforwardKind, MAX_TRAJECTORY_ROWS, PlantConfig, ReferenceKind, SensorConfig, SensorSpec,
+    ServoConfig, WaveShape,
+};
 pub use source::{EmbeddedResolver, FsResolver, IncludeResolver, Provenance};
 
 /// A validated configuration: the merged result of a file and its includes.
@@ -70,6 +75,15 @@ pub struct Config {
     /// `[sweep]`: rate and amplitude sweeps (`precess sweep`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sweep: Option<SweepConfig>,
+    /// `[servo]`: closed-loop axis control (SPEC §11).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub servo: Option<ServoConfig>,
+    /// `[sensor]`: what the sim backend lets the controller measure.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<SensorConfig>,
+    /// `[plant]`: how the simulated shell differs from the model (sim backend, `hil-sim`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<PlantConfig>,
     /// Where each key came from (not part of the TOML).
     #[serde(skip)]
     pub provenance: Provenance,
@@ -111,8 +125,12 @@ pub struct ActuatorsConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WaveformConfig {
-    /// V̄, volts, in (0, 1500].
+    /// V̄, volts: each channel's peak-to-peak swing; in (0, 1500] for the cardioid, in
+    /// (0, max_v − min_v] for the window.
     pub amplitude_v: f64,
+    /// The shape of the law: `cardioid` (default) or `window`.
+    #[serde(default, skip_serializing_if = "WaveShape::is_cardioid")]
+    pub shape: WaveShape,
     /// ω, rad/s, > 0 (number or angle string such as `"pi/150"`).
     pub rate_rad_per_s: f64,
     /// t0, rad (default 0).
@@ -321,6 +339,7 @@ impl Config {
             table.insert("waveform".into(), Value::Table(w));
         }
         convert_angles(&mut table, &prov)?;
+        servo::convert_angles(&mut table, &prov)?;
         source_defaults_from_sweep(&mut table, &mut prov);
         check_unknown_keys(&table, "", &prov)?;
         for required in ["shell", "actuators", "waveform"] {
@@ -342,6 +361,7 @@ impl Config {
                 }
             })?;
         config.provenance = prov;
+        servo::load_trajectory(&mut config)?;
         config.validate()?;
         config.fill_defaults();
         Ok(config)
@@ -375,8 +395,11 @@ impl Config {
     }
 
     /// Seconds of full-amplitude waveform between ramp-in end and ramp-out start:
-    /// `cycles · 2π/ω`, or `duration_s`.
+    /// `cycles · 2π/ω`, or `duration_s`; with `[servo]`, the reference's plateau.
     pub fn plateau_s(&self) -> f64 {
+        if let Some(s) = &self.servo {
+            return s.plateau_s();
+        }
         match (self.waveform.cycles, self.waveform.duration_s) {
             (_, Some(d)) => d,
             (c, None) => c.unwrap_or(1.0) * 2.0 * PI / self.waveform.rate_rad_per_s,
@@ -426,7 +449,7 @@ impl Config {
     pub fn actuator(&self) -> Result<Actuator, ConfigError> {
         let chain = SafetyChain::new(self.limits()?, self.tick_rate_hz())
             .map_err(|e| self.invalid_limits(e))?;
-        Ok(Actuator::new(self.cardioid(), self.envelope(), chain))
+        Ok(Actuator::new(self.cardioid(), self.envelope(), chain).with_shape(self.shape()))
     }
 
     fn invalid_limits(&self, e: crate::actuation::LimitsError) -> ConfigError {
@@ -561,6 +584,9 @@ fn known_keys(path: &str) -> Option<&'static [&'static str]> {
         "backend.calibration" => fields_of::<CalibrationConfig>(),
         "log" => fields_of::<LogConfig>(),
         "sweep" => fields_of::<SweepConfig>(),
+        "servo" => fields_of::<ServoConfig>(),
+        "sensor" => fields_of::<SensorConfig>(),
+        "plant" => fields_of::<PlantConfig>(),
         _ => return None,
     })
 }

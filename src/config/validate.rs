@@ -2,8 +2,8 @@
 
 use std::fmt::Display;
 
-use super::{BackendKind, CAN_BITRATES, Config, ConfigError};
-use crate::actuation::{HARD_MAX_V, Limits};
+use super::{BackendKind, CAN_BITRATES, Config, ConfigError, WaveShape};
+use crate::actuation::Limits;
 
 /// `x` is finite and in `[lo, hi]`.
 fn within(x: f64, lo: f64, hi: f64) -> bool {
@@ -102,11 +102,18 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
 
     // [waveform]
     let w = &c.waveform;
+    let max_amplitude = c.shape().max_amplitude_v(c.limits.min_v, c.limits.max_v);
+    let amplitude_range = match w.shape {
+        WaveShape::Cardioid => "must lie in (0, 1500] V".to_owned(),
+        WaveShape::Window => format!(
+            "must lie in (0, limits.max_v − limits.min_v = {max_amplitude}] V for shape = \"window\""
+        ),
+    };
     k.check(
-        above_upto(w.amplitude_v, 0.0, HARD_MAX_V),
+        above_upto(w.amplitude_v, 0.0, max_amplitude),
         "waveform.amplitude_v",
         w.amplitude_v,
-        "must lie in (0, 1500] V",
+        &amplitude_range,
     )?;
     k.positive("waveform.rate_rad_per_s", w.rate_rad_per_s, " rad/s")?;
     k.finite("waveform.phase0_rad", w.phase0_rad)?;
@@ -287,13 +294,13 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
         )?;
         for (i, v) in sw.amplitudes_v.iter().enumerate() {
             k.check(
-                above_upto(*v, 0.0, HARD_MAX_V),
+                above_upto(*v, 0.0, max_amplitude),
                 &format!("sweep.amplitudes_v[{i}]"),
                 v,
-                "must lie in (0, 1500] V",
+                &amplitude_range,
             )?;
         }
         k.positive("sweep.cycles", sw.cycles, "")?;
     }
-    Ok(())
+    super::servo::validate(c)
 }
