@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use precess::backend::link::can::{self, CanOpenParams, CanSettings};
 use precess::backend::transport::CanLink;
 use precess::backend::transport::SocketCanLink;
-use precess::backend::{DacBackend, ErrorKind, Telemetry};
+use precess::backend::{DacBackend, ErrorKind};
 use precess::config::CalibrationConfig;
 use precess::config::calibration_from;
 use precess::wire::canopen::{FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback};
@@ -136,7 +136,7 @@ fn vcan_startup_pdos_feedback_and_heartbeat_loss() {
     let mut measured = 0;
     for tick in 0..300 {
         b.write_volts(tick, volts).unwrap();
-        if let Telemetry::Measured(m) = b.telemetry() {
+        if let Some(m) = b.telemetry().measured {
             measured += 1;
             assert!((m.phi_rad - 0.1234).abs() < 1e-9, "{m:?}");
         }

@@ -126,15 +126,18 @@ pub fn open_backend(
     use super::sim::SimBackend;
     match cfg.backend.kind {
         BackendKind::Sim => {
-            let shell = cfg.shell_params().map_err(|e| bad(e.to_string()))?;
-            let act = cfg.actuator_params().map_err(|e| bad(e.to_string()))?;
-            Ok(Box::new(SimBackend::new(
-                shell,
-                &act,
-                cfg.sim_fidelity(),
-                cfg.tick_rate_hz(),
-                0.0,
-            )))
+            // The simulated shell is `[shell]`/`[actuators]` with the `[plant]` overrides.
+            let shell = cfg.plant_shell_params().map_err(|e| bad(e.to_string()))?;
+            let act = cfg
+                .plant_actuator_params()
+                .map_err(|e| bad(e.to_string()))?;
+            let mut sim =
+                SimBackend::new(shell, &act, cfg.plant_fidelity(), cfg.tick_rate_hz(), 0.0);
+            if let Some(spec) = cfg.sensor_spec() {
+                let axis = crate::control::AxisMap::of_shell(&shell);
+                sim = sim.with_sensor(super::sensor::SimSensor::new(spec, axis));
+            }
+            Ok(Box::new(sim))
         }
         _ => Ok(Box::new(open_hardware(cfg, opts)?)),
     }

@@ -13,6 +13,7 @@
 
 pub mod factory;
 pub mod link;
+pub mod sensor;
 pub mod sim;
 pub mod transport;
 
@@ -106,16 +107,39 @@ impl BackendError {
     }
 }
 
-/// What a backend knows about the shell after a write.
+/// What a backend knows about the shell after a write: the simulator's truth (the sim
+/// backend, for `/shell/state`) and a new measured sample (the sim backend's sensor or the
+/// far side's feedback, for the servo and `/shell/measured`), each when there is one.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub enum Telemetry {
-    /// Nothing.
-    #[default]
-    None,
-    /// The in-process model's state.
-    Simulated(ShellSample),
-    /// A new feedback sample from the far side.
-    Measured(MeasuredSample),
+pub struct Telemetry {
+    /// The in-process model's state (the truth; never shown to the servo).
+    pub simulated: Option<ShellSample>,
+    /// A new feedback sample, delivered once.
+    pub measured: Option<MeasuredSample>,
+}
+
+impl Telemetry {
+    /// Nothing known.
+    pub const NONE: Telemetry = Telemetry {
+        simulated: None,
+        measured: None,
+    };
+
+    /// The model's state only.
+    pub fn simulated(s: ShellSample) -> Self {
+        Self {
+            simulated: Some(s),
+            measured: None,
+        }
+    }
+
+    /// A measured sample only.
+    pub fn measured(m: MeasuredSample) -> Self {
+        Self {
+            simulated: None,
+            measured: Some(m),
+        }
+    }
 }
 
 /// What a hardware backend put on the wire for the last `write_volts` (plain data, for the
@@ -156,7 +180,7 @@ pub trait DacBackend {
     fn safe_state(&mut self) -> Result<(), BackendError>;
     /// What the backend knows of the shell after the last write (default: nothing).
     fn telemetry(&mut self) -> Telemetry {
-        Telemetry::None
+        Telemetry::NONE
     }
     /// What the last `write_volts` put on the wire (default: nothing to report).
     fn last_write(&self) -> Option<DacWriteInfo> {

@@ -1,9 +1,13 @@
 //! The `sim` backend: the uniform-curvature shell in-process ([`SimulatedShell`]), driven
 //! by the voltages the safety chain outputs (quasi-static tracker by default, the 1-DOF
-//! `dynamic` model when configured). Cannot fail; needs no arming.
+//! `dynamic` model when configured). Cannot fail; needs no arming. With a sensor
+//! ([`SimBackend::with_sensor`], `[sensor]`) it also delivers measured samples: the truth
+//! goes to `/shell/state`, the samples to the servo and `/shell/measured`.
 
+use super::sensor::SimSensor;
 use super::{BackendError, DacBackend, Telemetry};
 use crate::config::BackendKind;
+use crate::log::MeasuredSample;
 use crate::model::simulated::{ShellSample, SimulatedShell};
 use crate::model::{ActuatorParams, ShellParams};
 
@@ -12,6 +16,9 @@ pub use crate::model::simulated::SimFidelity;
 /// The simulated amplifier output + shell.
 pub struct SimBackend {
     shell: SimulatedShell,
+    tick_rate_hz: f64,
+    sensor: Option<SimSensor>,
+    measured: Option<MeasuredSample>,
 }
 
 impl SimBackend {
@@ -26,7 +33,16 @@ impl SimBackend {
     ) -> Self {
         Self {
             shell: SimulatedShell::new(shell, actuators, fidelity, tick_rate_hz, initial_phi_rad),
+            tick_rate_hz,
+            sensor: None,
+            measured: None,
         }
+    }
+
+    /// The same backend measuring the shell with `sensor` after every write.
+    pub fn with_sensor(mut self, sensor: SimSensor) -> Self {
+        self.sensor = Some(sensor);
+        self
     }
 
     /// The voltages last applied.
@@ -47,6 +63,10 @@ impl DacBackend for SimBackend {
 
     fn write_volts(&mut self, tick: u64, volts: [f64; 3]) -> Result<(), BackendError> {
         self.shell.apply(tick, volts);
+        if let Some(sensor) = &mut self.sensor {
+            let time_s = tick as f64 / self.tick_rate_hz;
+            self.measured = sensor.observe(time_s, &self.shell.sample());
+        }
         Ok(())
     }
 
@@ -57,6 +77,9 @@ impl DacBackend for SimBackend {
     }
 
     fn telemetry(&mut self) -> Telemetry {
-        Telemetry::Simulated(self.shell.sample())
+        Telemetry {
+            simulated: Some(self.shell.sample()),
+            measured: self.measured.take(),
+        }
     }
 }

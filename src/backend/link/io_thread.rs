@@ -369,9 +369,9 @@ impl DacBackend for HwBackend {
         match self.shared.feedback() {
             Some((seq, m)) if seq != self.fb_seen && seq != 0 => {
                 self.fb_seen = seq;
-                Telemetry::Measured(m)
+                Telemetry::measured(m)
             }
-            _ => Telemetry::None,
+            _ => Telemetry::NONE,
         }
     }
 

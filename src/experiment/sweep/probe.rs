@@ -60,14 +60,18 @@ impl Probe<'_> {
     fn record(&mut self, tick: u64, volts: [f64; 3]) {
         let phase = self.phase(tick);
         let (theta, kbar, k, snap) = match self.last {
-            Telemetry::Simulated(s) => (
+            Telemetry {
+                simulated: Some(s), ..
+            } => (
                 s.theta_unwrapped_rad,
                 s.kbar_voigt,
                 Some((s.kappa_m, s.theta_unwrapped_rad)),
                 s.snap,
             ),
-            Telemetry::Measured(m) => (m.theta_rad, [f64::NAN; 3], None, None),
-            Telemetry::None => (f64::NAN, [f64::NAN; 3], None, None),
+            Telemetry {
+                measured: Some(m), ..
+            } => (m.theta_rad, [f64::NAN; 3], None, None),
+            _ => (f64::NAN, [f64::NAN; 3], None, None),
         };
         if self.theta_first.is_none() {
             self.theta_first = Some(theta);
@@ -123,7 +127,7 @@ impl DacBackend for Probe<'_> {
     }
     fn safe_state(&mut self) -> Result<(), BackendError> {
         self.inner.safe_state()?;
-        if let Telemetry::Simulated(s) = self.inner.telemetry() {
+        if let Some(s) = self.inner.telemetry().simulated {
             self.theta_last = s.theta_unwrapped_rad;
         }
         Ok(())
@@ -175,7 +179,7 @@ pub(super) fn drive(
     let mut probe = Probe {
         inner: backend,
         cone: Cone::new(shell.material),
-        last: Telemetry::None,
+        last: Telemetry::NONE,
         phase0_rad: cfg.waveform.phase0_rad,
         rate_rad_per_s: cfg.waveform.rate_rad_per_s,
         tick_rate_hz: cfg.tick_rate_hz(),
@@ -194,7 +198,7 @@ pub(super) fn drive(
         progress,
         since_progress: 0,
     };
-    if let Telemetry::Simulated(s) = probe.inner.telemetry() {
+    if let Some(s) = probe.inner.telemetry().simulated {
         probe.theta_first = Some(s.theta_unwrapped_rad);
     }
     let options = LoopOptions {
