@@ -6,6 +6,7 @@
 pub mod actuation;
 pub mod backend;
 pub mod config;
+pub mod control;
 pub mod experiment;
 pub mod log;
 pub mod model;

@@ -5,10 +5,11 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use clap::Args;
 use precess::config::{BackendKind, Config};
+use precess::control::Servo;
 use precess::log::messages::EventKind;
 use precess::log::{EventDetail, LogOptions, LogWriter, McapTracingLayer, Record};
 use precess::runtime::control_loop::{
-    LoopExit, LoopOptions, LoopReport, LoopSettings, Progress, StopSignal, run_loop,
+    LoopExit, LoopOptions, LoopReport, LoopSettings, Progress, StopSignal, run_loop, run_servo_loop,
 };
 use precess::runtime::{Clock, MonotonicClock, RealtimeOptions, VirtualClock};
 
@@ -96,6 +97,12 @@ pub fn run(a: RunArgs) -> CliResult {
     let mut actuator = cfg
         .actuator()
         .map_err(|e| CliError::bad_input(e.to_string()))?;
+    // The servo (with [servo]): its model, limits and reference check come before any
+    // device is opened, so a refused reference outputs nothing.
+    let mut servo = match &cfg.servo {
+        Some(_) => Some(servo_of(&cfg, &config_name)?),
+        None => None,
+    };
     let rate_hz = cfg.r#loop.rate_hz;
     let opts = precess::backend::factory::HardwareOptions {
         port: a.port.clone(),
@@ -128,6 +135,7 @@ pub fn run(a: RunArgs) -> CliResult {
         .map_err(|e| CliError::failure(e.to_string()))?;
     let mut options = LogOptions::default().with_config(toml, json);
     options.scene = cfg.log.scene_hz > 0.0;
+    options.servo = servo.is_some();
     let log_path = if a.no_log {
         std::env::temp_dir().join(format!("precess-nolog-{}.mcap", std::process::id()))
     } else {
@@ -178,15 +186,27 @@ pub fn run(a: RunArgs) -> CliResult {
         ));
         &mut real_clock
     };
-    let result = run_loop(
-        clock,
-        backend.as_mut(),
-        &mut actuator,
-        log_sender,
-        &settings,
-        &stop,
-        &progress,
-    );
+    let result = match servo.as_mut() {
+        Some(s) => run_servo_loop(
+            clock,
+            backend.as_mut(),
+            &mut actuator,
+            s,
+            log_sender,
+            &settings,
+            &stop,
+            &progress,
+        ),
+        None => run_loop(
+            clock,
+            backend.as_mut(),
+            &mut actuator,
+            log_sender,
+            &settings,
+            &stop,
+            &progress,
+        ),
+    };
     if !a.virtual_time {
         precess::runtime::release_cpu_dma_latency();
     }
@@ -204,6 +224,10 @@ pub fn run(a: RunArgs) -> CliResult {
     );
     match report.exit {
         LoopExit::Completed | LoopExit::Stopped { .. } => Ok(()),
+        LoopExit::FeedbackLost { silent_ms } => Err(CliError::failure(format!(
+            "servo: no feedback sample for {silent_ms:.0} ms (servo.feedback_abort_ms): soft stop \
+             to 0 V"
+        ))),
         LoopExit::Fault {
             error,
             safe_state_ok,
@@ -223,6 +247,7 @@ fn print_report(r: &LoopReport, log: &Path, written: u64, dropped: u64, wall: Du
         LoopExit::Completed => "completed".to_owned(),
         LoopExit::Stopped { signals } => format!("stopped by {signals} signal(s)"),
         LoopExit::Fault { .. } => "FAULT".to_owned(),
+        LoopExit::FeedbackLost { .. } => "STOPPED: feedback lost".to_owned(),
     };
     let t = &r.timing;
     eprintln!(
@@ -242,6 +267,30 @@ fn print_report(r: &LoopReport, log: &Path, written: u64, dropped: u64, wall: Du
         written,
         dropped
     );
+    if let Some(s) = &r.servo {
+        eprintln!(
+            "servo: {} snaps detected, {} outliers rejected, feedback lost {} time(s); \
+             unreachable bands of the plant (learned) {:?} rad, of the model {:?} rad",
+            s.snaps, s.outliers, s.feedback_lost, s.learned_bands, s.model_bands
+        );
+    }
+}
+
+/// The servo of `cfg` (exit 2 if its reference cannot be reached), its limits on stderr.
+fn servo_of(cfg: &Config, config_name: &str) -> Result<Servo, CliError> {
+    let servo = Servo::new(cfg).map_err(|e| CliError::bad_input(format!("{config_name}: {e}")))?;
+    let l = servo.limits();
+    eprintln!(
+        "servo: {} shape at {} V; rate limit |dφ/dt| ≤ {:.3} rad/s, |d²φ/dt²| ≤ {:.3} rad/s² \
+         (ω_n,min = {:.2} rad/s); {} unreachable band(s) of the model",
+        cfg.shape().name(),
+        cfg.waveform.amplitude_v,
+        l.velocity_rad_per_s,
+        l.acceleration_rad_per_s2,
+        servo.table().omega_n_min(),
+        servo.table().bands().count()
+    );
+    Ok(servo)
 }
 
 /// Log times for `/log`: Unix-epoch ns in real time, ns since the start in virtual time.

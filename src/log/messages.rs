@@ -30,6 +30,8 @@ pub mod topics {
     pub const LOG: &str = "/log";
     /// [`SceneUpdate`](crate::log::SceneUpdate): opt-in 3D mesh of the shell.
     pub const SHELL_SCENE: &str = "/shell/scene";
+    /// [`ServoState`](super::ServoState): the servo, every tick of a `[servo]` run.
+    pub const SERVO_STATE: &str = "/servo/state";
 }
 
 /// A message type bound to one topic, with the schema name registered for it.
@@ -178,6 +180,74 @@ pub struct ShellMeasured {
     pub w_a_m: f64,
 }
 
+/// `/servo/state`: what the servo did this tick (runs with `[servo]`). Angles are the axis φ,
+/// unwrapped; the measured values are `null` before the first sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ServoState {
+    /// Run time τ in seconds.
+    pub t_s: f64,
+    /// The reference φ_r, radians.
+    pub reference_phi_rad: f64,
+    /// The last accepted measured axis (unwrapped), radians.
+    pub measured_phi_rad: Option<f64>,
+    /// Age of the last sample (since it was taken, with the configured latency), seconds.
+    pub measurement_age_s: Option<f64>,
+    /// Reference − measured axis, radians.
+    pub error_rad: Option<f64>,
+    /// The phase t commanded, radians.
+    pub phase_rad: f64,
+    /// The feedforward's phase for the rate-limited reference, radians.
+    pub feedforward_phase_rad: f64,
+    /// The feedback's part: phase − feedforward phase, radians.
+    pub feedback_phase_rad: f64,
+    /// The integrator: the estimated model mismatch δ̂, radians of axis.
+    pub integrator_rad: f64,
+    /// The amplitude V̄ of the law, volts.
+    pub amplitude_v: f64,
+    /// Feedback enabled.
+    pub feedback: bool,
+    /// A new sample arrived this tick.
+    pub new_sample: bool,
+    /// No sample for `feedback_timeout_ms`: the phase is held open loop.
+    pub feedback_lost: bool,
+    /// The rate limit (or the slew limit of the phase) held the command back.
+    pub rate_limited: bool,
+    /// The reference lies in an unreachable band: the axis is held at its edge.
+    pub band_hold: bool,
+    /// A snap-through was detected from the measurements this tick.
+    pub snap: bool,
+    /// This tick's sample was rejected as an outlier.
+    pub outlier: bool,
+    /// The phase is crossing a band of the model (pushed past a fold).
+    pub crossing: bool,
+}
+
+impl ServoState {
+    /// The message of one servo tick at run time `t_s`.
+    pub fn from_tick(t_s: f64, amplitude_v: f64, s: &crate::control::ServoTick) -> Self {
+        Self {
+            t_s,
+            reference_phi_rad: s.reference_phi_rad,
+            measured_phi_rad: s.measured_phi_rad,
+            measurement_age_s: s.measurement_age_s,
+            error_rad: s.error_rad,
+            phase_rad: s.phase_rad,
+            feedforward_phase_rad: s.feedforward_phase_rad,
+            feedback_phase_rad: s.feedback_phase_rad,
+            integrator_rad: s.integrator_rad,
+            amplitude_v,
+            feedback: s.feedback,
+            new_sample: s.new_sample,
+            feedback_lost: s.feedback_lost,
+            rate_limited: s.rate_limited,
+            band_hold: s.band_hold,
+            snap: s.snap,
+            outlier: s.outlier,
+            crossing: s.crossing,
+        }
+    }
+}
+
 /// `/loop/timing`: timing of one tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub struct LoopTiming {
@@ -223,6 +293,14 @@ pub enum EventKind {
     Realtime,
     /// Anything else worth a line in the timeline.
     Info,
+    /// The servo has had no sample for `feedback_timeout_ms`: the phase is held.
+    FeedbackLost,
+    /// The servo has samples again.
+    FeedbackRestored,
+    /// The servo detected a snap-through from its measurements.
+    ServoSnap,
+    /// An unreachable band of the plant (learned), or the reference held at a band's edge.
+    Band,
 }
 
 impl EventKind {
@@ -242,6 +320,10 @@ impl EventKind {
             EventKind::DroppedRecords => "dropped_records",
             EventKind::Realtime => "realtime",
             EventKind::Info => "info",
+            EventKind::FeedbackLost => "feedback_lost",
+            EventKind::FeedbackRestored => "feedback_restored",
+            EventKind::ServoSnap => "servo_snap",
+            EventKind::Band => "band",
         }
     }
 }
@@ -303,5 +385,6 @@ topic_message!(
     "precess.ShellMeasured"
 );
 topic_message!(LoopTiming, topics::LOOP_TIMING, "precess.LoopTiming");
+topic_message!(ServoState, topics::SERVO_STATE, "precess.ServoState");
 topic_message!(Event, topics::EVENTS, "precess.Event");
 topic_message!(LogLine, topics::LOG, "precess.LogLine");

@@ -2,8 +2,8 @@
 //! `jsonschema` schemas, written by a dedicated thread.
 //!
 //! - [`messages`]: one struct per topic ([`ActuationCommand`], [`DacWrite`], [`ShellState`],
-//!   [`ShellMeasured`], [`LoopTiming`], [`Event`], [`LogLine`]) and [`SceneUpdate`] for the
-//!   opt-in `/shell/scene`.
+//!   [`ShellMeasured`], [`LoopTiming`], [`Event`], [`LogLine`], [`ServoState`] for runs with
+//!   `[servo]`) and [`SceneUpdate`] for the opt-in `/shell/scene`.
 //! - [`Record`]: what the tick thread sends; plain old data, so sending allocates nothing.
 //! - [`LogWriter`] / [`LogSender`]: a bounded lock-free queue to the writer thread. A full
 //!   queue drops and counts, never waits; the count lands in the file as a
@@ -33,7 +33,7 @@ mod writer;
 
 pub use error::LogError;
 pub use messages::{
-    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, MeasuredSample,
+    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, MeasuredSample, ServoState,
     ShellMeasured, ShellState, TopicMessage, WriteResult, topics,
 };
 pub use read::{LogReader, ReadStatus, Stamped};

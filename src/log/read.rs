@@ -8,7 +8,8 @@
 //! - [`LogReader`]: every message (with its channel) and metadata record, in file order.
 //! - [`Topic`]: the messages of one topic decoded as their schema type
 //!   ([`ActuationCommand`](super::ActuationCommand), [`ShellState`](super::ShellState),
-//!   [`LoopTiming`](super::LoopTiming), [`Event`](super::Event), ...).
+//!   [`LoopTiming`](super::LoopTiming), [`Event`](super::Event),
+//!   [`ServoState`](super::ServoState), ...).
 //!
 //! ```no_run
 //! use precess::log::{ShellState, read};

@@ -12,7 +12,8 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::messages::{
-    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, ShellMeasured, ShellState,
+    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, ServoState, ShellMeasured,
+    ShellState,
 };
 use super::scene::SceneUpdate;
 use crate::backend::ErrorKind;
@@ -33,6 +34,8 @@ pub enum FaultReason {
     BackendProtocol,
     /// Any other backend failure.
     BackendOther,
+    /// The servo had no measured sample for `feedback_abort_ms`.
+    FeedbackLost,
 }
 
 impl FaultReason {
@@ -45,6 +48,7 @@ impl FaultReason {
             FaultReason::BackendBusOff => "backend_bus_off",
             FaultReason::BackendProtocol => "backend_protocol",
             FaultReason::BackendOther => "backend_other",
+            FaultReason::FeedbackLost => "feedback_lost",
         }
     }
 }
@@ -109,6 +113,18 @@ pub enum EventDetail {
     },
     /// Free text; allocates, so for non-real-time threads only.
     Text(String),
+    /// A span of the axis: a servo snap (from, to) or an unreachable band (lo, hi).
+    Axis {
+        /// From (or lower edge), rad.
+        from_rad: f64,
+        /// To (or upper edge), rad.
+        to_rad: f64,
+    },
+    /// A duration, e.g. the servo's silence on lost feedback.
+    Millis {
+        /// Milliseconds.
+        ms: f64,
+    },
 }
 
 impl fmt::Display for EventDetail {
@@ -131,6 +147,10 @@ impl fmt::Display for EventDetail {
             } => write!(f, "reason={reason}"),
             EventDetail::Count { n } => write!(f, "n={n}"),
             EventDetail::Text(text) => f.write_str(text),
+            EventDetail::Axis { from_rad, to_rad } => {
+                write!(f, "from_rad={from_rad} to_rad={to_rad}")
+            }
+            EventDetail::Millis { ms } => write!(f, "ms={ms}"),
         }
     }
 }
@@ -211,6 +231,13 @@ pub enum Record {
         /// The message.
         msg: LoopTiming,
     },
+    /// `/servo/state` (ignored unless the writer was created with `servo: true`).
+    ServoState {
+        /// MCAP log time, ns.
+        log_time_ns: u64,
+        /// The message.
+        msg: ServoState,
+    },
     /// `/events`.
     Event {
         /// MCAP log time, ns.
@@ -256,6 +283,7 @@ impl Record {
             | Record::ShellState { log_time_ns, .. }
             | Record::ShellMeasured { log_time_ns, .. }
             | Record::LoopTiming { log_time_ns, .. }
+            | Record::ServoState { log_time_ns, .. }
             | Record::Event { log_time_ns, .. }
             | Record::Log { log_time_ns, .. }
             | Record::Scene { log_time_ns, .. }
@@ -272,6 +300,7 @@ impl Record {
             Record::ShellState { .. } => topics::SHELL_STATE,
             Record::ShellMeasured { .. } => topics::SHELL_MEASURED,
             Record::LoopTiming { .. } => topics::LOOP_TIMING,
+            Record::ServoState { .. } => topics::SERVO_STATE,
             Record::Event { .. } => topics::EVENTS,
             Record::Log { .. } => topics::LOG,
             Record::Scene { .. } | Record::ShellShape { .. } => topics::SHELL_SCENE,
@@ -285,6 +314,7 @@ impl Record {
             Record::DacWrite { msg, .. } => Some(msg.t_s),
             Record::ShellState { msg, .. } => Some(msg.t_s),
             Record::ShellMeasured { msg, .. } => Some(msg.t_s),
+            Record::ServoState { msg, .. } => Some(msg.t_s),
             Record::Event { msg, .. } => Some(msg.t_s),
             Record::Log { msg, .. } => Some(msg.t_s),
             Record::LoopTiming { .. } | Record::Scene { .. } | Record::ShellShape { .. } => None,
@@ -309,6 +339,11 @@ impl Record {
     /// `/shell/measured` record.
     pub fn shell_measured(log_time_ns: u64, msg: ShellMeasured) -> Self {
         Record::ShellMeasured { log_time_ns, msg }
+    }
+
+    /// `/servo/state` record.
+    pub fn servo_state(log_time_ns: u64, msg: ServoState) -> Self {
+        Record::ServoState { log_time_ns, msg }
     }
 
     /// `/loop/timing` record.

@@ -51,7 +51,8 @@ pub(super) fn run_point(
     let wall_s = started.elapsed().as_secs_f64();
     match driven.exit {
         LoopExit::Completed => {}
-        LoopExit::Stopped { .. } => {
+        // (`run_loop` runs no servo: a sweep point never stops for lost feedback.)
+        LoopExit::Stopped { .. } | LoopExit::FeedbackLost { .. } => {
             return Err(SweepError::Interrupted { done: 0, total: 0 });
         }
         LoopExit::Fault {

@@ -11,7 +11,8 @@
 //!    the tick, any other error is a fault (safe state, end of the run);
 //! 4. **bookkeeping**: the chain's events (faults, clamp and slew edges, end of the ramp
 //!    in), the `/dac/write` record and the backend's notices, `/actuation/command`;
-//! 5. **telemetry**: `/shell/state` (and snaps, the scene) or `/shell/measured`;
+//! 5. **telemetry**: `/shell/state` (and snaps, the scene) and `/shell/measured`; with a
+//!    servo ([`run_servo_loop`]), the sample to the servo, its events and `/servo/state`;
 //! 6. **timing**: statistics and `/loop/timing`.
 //!
 //! The time-critical steps come first; the bookkeeping after them. The tick path allocates
@@ -34,6 +35,7 @@ use std::ops::ControlFlow;
 
 use crate::actuation::Actuator;
 use crate::backend::DacBackend;
+use crate::control::Servo;
 use crate::log::LogSender;
 
 use super::{Clock, RuntimeError};
@@ -56,10 +58,63 @@ pub fn run_loop<C: Clock + ?Sized, B: DacBackend + ?Sized>(
     stop: &StopSignal,
     progress: &Progress,
 ) -> Result<LoopReport, RuntimeError> {
+    run(
+        clock, backend, actuator, None, log, settings, stop, progress,
+    )
+}
+
+/// [`run_loop`] with the phase of every tick from `servo` (the `[servo]` mode of `precess
+/// run`): the servo's phase goes through the same law × envelope → safety chain → backend,
+/// each measured sample goes to the servo, `/servo/state` is logged every tick, and lost
+/// feedback ends the run with a soft stop ([`LoopExit::FeedbackLost`]).
+#[allow(clippy::too_many_arguments)]
+pub fn run_servo_loop<C: Clock + ?Sized, B: DacBackend + ?Sized>(
+    clock: &mut C,
+    backend: &mut B,
+    actuator: &mut Actuator,
+    servo: &mut Servo,
+    log: Option<&LogSender>,
+    settings: &LoopSettings,
+    stop: &StopSignal,
+    progress: &Progress,
+) -> Result<LoopReport, RuntimeError> {
+    let mut report = run(
+        clock,
+        backend,
+        actuator,
+        Some(servo),
+        log,
+        settings,
+        stop,
+        progress,
+    )?;
+    report.servo = Some(servo.report());
+    Ok(report)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run<C: Clock + ?Sized, B: DacBackend + ?Sized>(
+    clock: &mut C,
+    backend: &mut B,
+    actuator: &mut Actuator,
+    mut servo: Option<&mut Servo>,
+    log: Option<&LogSender>,
+    settings: &LoopSettings,
+    stop: &StopSignal,
+    progress: &Progress,
+) -> Result<LoopReport, RuntimeError> {
     let mut state = state::LoopState::start(clock, log, settings, actuator.waveform.phase0_rad)?;
     let exit = loop {
         let tick = state.wait_for_tick(clock);
-        if let ControlFlow::Break(exit) = state.run_tick(&tick, backend, actuator, stop, progress) {
+        let flow = state.run_tick(
+            &tick,
+            backend,
+            actuator,
+            servo.as_deref_mut(),
+            stop,
+            progress,
+        );
+        if let ControlFlow::Break(exit) = flow {
             break exit;
         }
     };

@@ -8,11 +8,13 @@
 use std::ops::ControlFlow;
 
 use crate::actuation::{Actuator, ChainOutput, Command};
-use crate::backend::{BackendError, BackendNotice, DacBackend, ErrorKind, Telemetry};
+use crate::backend::{BackendError, BackendNotice, DacBackend, ErrorKind};
+use crate::control::{Servo, ServoEvent};
 use crate::log::messages::{
-    ActuationCommand, DacWrite, EventKind, LoopTiming, ShellMeasured, ShellState, WriteResult,
+    ActuationCommand, DacWrite, EventKind, LoopTiming, ServoState, ShellMeasured, ShellState,
+    WriteResult,
 };
-use crate::log::{EventDetail, Record};
+use crate::log::{EventDetail, FaultReason, MeasuredSample, Record};
 
 use super::state::{LoopState, Tick};
 use super::{LoopExit, Progress, StopSignal, WRITE_RETRIES};
@@ -88,6 +90,7 @@ impl LoopState<'_> {
         t: &Tick,
         backend: &mut B,
         actuator: &mut Actuator,
+        mut servo: Option<&mut Servo>,
         stop: &StopSignal,
         progress: &Progress,
     ) -> ControlFlow<LoopExit> {
@@ -101,8 +104,14 @@ impl LoopState<'_> {
             SignalStep::RampOut => self.ramp_out(t, actuator, signals),
             SignalStep::Run => {}
         }
-        // 2. Chain, 3. write: the time-critical part.
-        let cmd = actuator.command(t.tick);
+        // 2. Chain (at the servo's phase, with one), 3. write: the time-critical part.
+        let cmd = match servo.as_deref_mut() {
+            Some(s) => {
+                let phase = s.phase(t.tick, actuator.envelope.value(t.tick));
+                actuator.command_at_phase(t.tick, phase)
+            }
+            None => actuator.command(t.tick),
+        };
         let written = write_with_retry(backend, t.tick, cmd.out.out_v);
 
         // 4. Bookkeeping. The write record comes before a fault's safe state, which would
@@ -123,12 +132,18 @@ impl LoopState<'_> {
         );
         self.logger.send(Record::command(t.log_time_ns, msg));
         // 5. Telemetry, 6. timing.
-        self.telemetry(t, backend, progress, cmd.phase_rad);
+        let measured = self.telemetry(t, backend, progress, cmd.phase_rad);
+        if let Some(s) = servo {
+            self.servo_step(t, s, measured, actuator);
+        }
         self.prev_phase = cmd.phase_rad;
         progress.publish_tick(t.tick);
         self.report.last_tick = t.tick;
         self.timing(t);
         if actuator.is_finished(t.tick) && cmd.out.out_v == [0.0; 3] {
+            if let Some(silent_ms) = self.feedback_abort {
+                return ControlFlow::Break(LoopExit::FeedbackLost { silent_ms });
+            }
             return ControlFlow::Break(LoopExit::finished(self.stop_requested, signals));
         }
         ControlFlow::Continue(())
@@ -249,51 +264,93 @@ impl LoopState<'_> {
     }
 
     /// What the backend knows of the shell: `/shell/state` (and the snap event, the scene,
-    /// the published θ) or `/shell/measured`.
+    /// the published θ) and `/shell/measured`. Returns the measured sample, if a new one
+    /// came (for the servo).
     fn telemetry<B: DacBackend + ?Sized>(
         &mut self,
         t: &Tick,
         backend: &mut B,
         progress: &Progress,
         phase_rad: f64,
-    ) {
+    ) -> Option<MeasuredSample> {
         let lt = t.log_time_ns;
-        match backend.telemetry() {
-            Telemetry::Simulated(s) => {
-                if let Some((fraction, dtheta_rad)) = s.snap {
-                    self.report.snaps += 1;
-                    let phase_rad = self.prev_phase + fraction * (phase_rad - self.prev_phase);
-                    let detail = EventDetail::Snap {
-                        phase_rad,
-                        dtheta_rad,
-                    };
-                    self.logger.event(lt, t.t_s, EventKind::Snap, detail);
-                }
-                progress.publish_theta(s.theta_unwrapped_rad);
-                if let Some(n) = self.settings.scene_every_ticks
-                    && t.tick.is_multiple_of(n.max(1))
-                {
-                    self.logger.send(Record::ShellShape {
-                        log_time_ns: lt,
-                        k_per_m: s.k_per_m,
-                        phi_rad: s.phi_rad,
-                        radius_m: self.settings.radius_m,
-                    });
-                }
-                let msg = ShellState::from_sample(t.t_s, &s);
-                self.logger.send(Record::shell_state(lt, msg));
-            }
-            Telemetry::Measured(m) => {
-                let msg = ShellMeasured {
-                    t_s: t.t_s,
-                    theta_rad: m.theta_rad,
-                    phi_rad: m.phi_rad,
-                    w_a_m: m.w_a_m,
+        let telemetry = backend.telemetry();
+        if let Some(s) = telemetry.simulated {
+            if let Some((fraction, dtheta_rad)) = s.snap {
+                self.report.snaps += 1;
+                let phase_rad = self.prev_phase + fraction * (phase_rad - self.prev_phase);
+                let detail = EventDetail::Snap {
+                    phase_rad,
+                    dtheta_rad,
                 };
-                self.logger.send(Record::shell_measured(lt, msg));
+                self.logger.event(lt, t.t_s, EventKind::Snap, detail);
             }
-            Telemetry::None => {}
+            progress.publish_theta(s.theta_unwrapped_rad);
+            if let Some(n) = self.settings.scene_every_ticks
+                && t.tick.is_multiple_of(n.max(1))
+            {
+                self.logger.send(Record::ShellShape {
+                    log_time_ns: lt,
+                    k_per_m: s.k_per_m,
+                    phi_rad: s.phi_rad,
+                    radius_m: self.settings.radius_m,
+                });
+            }
+            let msg = ShellState::from_sample(t.t_s, &s);
+            self.logger.send(Record::shell_state(lt, msg));
         }
+        if let Some(m) = telemetry.measured {
+            let msg = ShellMeasured {
+                t_s: t.t_s,
+                theta_rad: m.theta_rad,
+                phi_rad: m.phi_rad,
+                w_a_m: m.w_a_m,
+            };
+            self.logger.send(Record::shell_measured(lt, msg));
+        }
+        telemetry.measured
+    }
+
+    /// The servo's half of the tick after the write: the sample, its events (lost feedback
+    /// starts the soft stop with a `fault` event), `/servo/state`.
+    fn servo_step(
+        &mut self,
+        t: &Tick,
+        servo: &mut Servo,
+        measured: Option<MeasuredSample>,
+        actuator: &mut Actuator,
+    ) {
+        servo.observe(t.tick, measured);
+        let lt = t.log_time_ns;
+        while let Some(e) = servo.take_event() {
+            let axis = |from_rad, to_rad| EventDetail::Axis { from_rad, to_rad };
+            let (kind, detail) = match e {
+                ServoEvent::FeedbackLost { silent_ms } => (
+                    EventKind::FeedbackLost,
+                    EventDetail::Millis { ms: silent_ms },
+                ),
+                ServoEvent::FeedbackRestored => (EventKind::FeedbackRestored, EventDetail::None),
+                ServoEvent::Snap { before, after } => (EventKind::ServoSnap, axis(before, after)),
+                ServoEvent::Band { lo_rad, hi_rad } => (EventKind::Band, axis(lo_rad, hi_rad)),
+                ServoEvent::Abort { silent_ms } => {
+                    if self.feedback_abort.is_none() {
+                        self.feedback_abort = Some(silent_ms);
+                        let detail = EventDetail::Fault {
+                            channel: None,
+                            reason: FaultReason::FeedbackLost,
+                        };
+                        self.logger.event(lt, t.t_s, EventKind::Fault, detail);
+                        if !self.stop_requested {
+                            self.ramp_out(t, actuator, 0);
+                        }
+                    }
+                    continue;
+                }
+            };
+            self.logger.event(lt, t.t_s, kind, detail);
+        }
+        let msg = ServoState::from_tick(t.t_s, self.settings.amplitude_v, servo.last());
+        self.logger.send(Record::servo_state(lt, msg));
     }
 
     /// The tick's timing: statistics and `/loop/timing`.

@@ -14,6 +14,12 @@ pub enum LoopExit {
         /// Signals received.
         signals: u32,
     },
+    /// The servo had no measured sample for `feedback_abort_ms`: soft stop to 0 V (a
+    /// runtime failure, exit 1).
+    FeedbackLost {
+        /// The silence when the stop began, ms.
+        silent_ms: f64,
+    },
     /// A backend error after the retry policy; the safe state was attempted.
     Fault {
         /// The error.
@@ -54,4 +60,6 @@ pub struct LoopReport {
     pub slew_limited_ticks: [u64; 3],
     /// Non-finite commands replaced by 0 V.
     pub nonfinite_commands: u64,
+    /// What the servo did (runs with `[servo]`).
+    pub servo: Option<crate::control::ServoReport>,
 }

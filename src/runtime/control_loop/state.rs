@@ -145,6 +145,8 @@ pub(super) struct LoopState<'a> {
     pub(super) ramp_in_logged: bool,
     /// Waveform phase of the previous tick (a snap's phase is interpolated from it).
     pub(super) prev_phase: f64,
+    /// The servo stopped the run for lost feedback (silence in ms).
+    pub(super) feedback_abort: Option<f64>,
 }
 
 impl<'a> LoopState<'a> {
@@ -182,12 +184,14 @@ impl<'a> LoopState<'a> {
                 clamped_ticks: [0; 3],
                 slew_limited_ticks: [0; 3],
                 nonfinite_commands: 0,
+                servo: None,
             },
             stats,
             chain: ChainTally::default(),
             stop_requested: false,
             ramp_in_logged: false,
             prev_phase: phase0_rad,
+            feedback_abort: None,
         };
         let lt = state.log_time.at(clock.now_ns(), 0);
         state

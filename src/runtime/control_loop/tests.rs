@@ -281,13 +281,14 @@ fn a_failed_write_ends_the_tick_in_the_safe_state() {
     assert_eq!(t.tick, 0);
     assert!(
         state
-            .run_tick(&t, &mut b, &mut act, &stop, &progress)
+            .run_tick(&t, &mut b, &mut act, None, &stop, &progress)
             .is_continue()
     );
     assert_eq!(progress.tick(), 0);
     let t = state.wait_for_tick(&mut clock);
     assert_eq!((t.tick, t.log_time_ns), (1, 1_000_000));
-    let ControlFlow::Break(exit) = state.run_tick(&t, &mut b, &mut act, &stop, &progress) else {
+    let ControlFlow::Break(exit) = state.run_tick(&t, &mut b, &mut act, None, &stop, &progress)
+    else {
         panic!("a disconnected backend must end the run");
     };
     assert!(matches!(
@@ -316,7 +317,7 @@ fn a_second_signal_writes_zero_at_once() {
         let t = state.wait_for_tick(&mut clock);
         assert!(
             state
-                .run_tick(&t, &mut b, &mut act, &stop, &progress)
+                .run_tick(&t, &mut b, &mut act, None, &stop, &progress)
                 .is_continue()
         );
     }
@@ -324,7 +325,8 @@ fn a_second_signal_writes_zero_at_once() {
     stop.raise();
     stop.raise();
     let t = state.wait_for_tick(&mut clock);
-    let ControlFlow::Break(exit) = state.run_tick(&t, &mut b, &mut act, &stop, &progress) else {
+    let ControlFlow::Break(exit) = state.run_tick(&t, &mut b, &mut act, None, &stop, &progress)
+    else {
         panic!("two signals end the run");
     };
     assert!(matches!(exit, LoopExit::Stopped { signals: 2 }));

@@ -1,0 +1,371 @@
+//! The feedback: integral action on the model mismatch, in internal-model form.
+//!
+//! The plant's axis at a phase differs from the model's by a mismatch δ(φ) that varies
+//! along the branch (α, χ, k̄P of the real shell). The servo commands `t = T(φ_s − δ̂(φ_s))`
+//! (T: the inverse table, φ_s: the wanted axis), so the model predicts the axis
+//! `φ_model = φ_s − δ̂` for the phase it applied. For every measured sample, taken `L` (the
+//! sensor's known latency) before it arrived, the mismatch is measured against the model's
+//! prediction *for the phase applied at that time* (a delay line of predictions, a Smith
+//! predictor): `δ_meas = φ_measured − φ_model(τ − L)`, and the innovation
+//! `ν = δ_meas − δ̂(φ_measured)` is integrated into the level: `a ← a + k·ν`,
+//! `k = 1 − exp(−T_s/T_i)` per sample of period T_s. Linearised with the plant/model
+//! sensitivity ratio g = (dφ/dt)_plant/(dφ/dt)_model, the error obeys
+//! `e[n+1] = (1 − k)e[n] + k(1 − g)e[n − d]` for a delay of d samples: stable for every
+//! delay when 0 < g < 2, converging as (1 − k)ⁿ for g = 1. The gain is scheduled by the
+//! model's sensitivity through T (its slope is 1/(dφ/dt)), so the loop gain is g, not the
+//! raw dφ/dt, everywhere on the branch. This is PI-or-better for a static, delayed plant:
+//! the proportional part of a PI would only add noise.
+//!
+//! **Slope**: moving fast, a level alone lags the mismatch by T_i·(dδ/dφ)·φ̇ — degrees near
+//! the shell's soft spots, where a stiffer or softer real shell differs most. The observer
+//! therefore also estimates the local slope s = dδ/dφ from consecutive samples (normalised
+//! LMS on `Δδ_meas = s·Δφ_measured`: `s ← s + μ(Δδ_meas − sΔφ)Δφ/(Δφ² + h₀²)`, |s| ≤ 0.9)
+//! and carries the level along as the wanted axis moves: `δ̂(φ) = a + s·(φ − φ_anchor)`.
+//! Holding still (Δφ ≈ 0), s is inert.
+//!
+//! **Anti-windup**: δ̂ estimates the mismatch of the plant with the model driven by the
+//! phase that was *applied*, so a held or rate-limited phase cannot wind it up; it is also
+//! clamped to ±`max_correction_rad` and integrates only at full amplitude, with feedback
+//! present, outside a snap.
+//!
+//! **Measurements**: φ is measured mod π; each sample is unwrapped to the copy nearest the
+//! prediction `φ_model(τ − L) + δ̂`. A sample further than the gate from its prediction is
+//! an outlier and rejected — unless the next one confirms it (within the gate of it), or
+//! three in a row are out: then the shell really jumped. A jump is a **snap-through**
+//! seen from the measurements: δ̂ is re-anchored to it, and the angles it jumped over are an
+//! unreachable band of the plant (learned, kept, reported).
+
+use std::f64::consts::PI;
+
+use super::feedforward::{Band, MAX_BANDS};
+
+/// Rejections in a row after which a jump is accepted.
+pub const CONFIRM_AFTER_REJECTS: u32 = 3;
+/// Step size μ of the slope's normalised LMS.
+pub const SLOPE_STEP: f64 = 0.5;
+/// Regulariser h₀ of the slope's normalised LMS, rad of axis.
+pub const SLOPE_MOTION_RAD: f64 = 0.03;
+/// Largest |dδ/dφ| estimated (plant/model sensitivity ratio in (0.1, 1.9)).
+pub const MAX_SLOPE: f64 = 0.9;
+
+/// What the observer made of one sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SampleOutcome {
+    /// Accepted (and integrated when integration is enabled).
+    Accepted,
+    /// Rejected as an outlier (pending confirmation).
+    Outlier,
+    /// A confirmed jump: a snap-through from `before` to `after` (unwrapped axis).
+    Snap {
+        /// Last accepted axis before the jump, rad.
+        before: f64,
+        /// Axis after it, rad.
+        after: f64,
+    },
+}
+
+/// Settings of the observer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObserverSettings {
+    /// Integral time constant T_i, s.
+    pub integral_time_s: f64,
+    /// |δ̂| bound, rad.
+    pub max_correction_rad: f64,
+    /// Outlier gate, rad.
+    pub gate_rad: f64,
+}
+
+/// The mismatch observer with its unwrapping, outlier rejection and snap detection.
+#[derive(Debug, Clone)]
+pub struct Observer {
+    settings: ObserverSettings,
+    /// Level a: δ̂ at the anchor.
+    delta: f64,
+    slope: f64,
+    anchor: f64,
+    last_model: Option<f64>,
+    last_delta_meas: Option<f64>,
+    last_accepted: Option<f64>,
+    last_sample_tick: Option<u64>,
+    pending: Option<f64>,
+    rejects: u32,
+    bands: [Option<Band>; MAX_BANDS],
+    band_count: usize,
+    snaps: u64,
+    outliers: u64,
+}
+
+/// `phi` mod π, moved to the copy nearest `near`.
+#[inline]
+pub fn unwrap_near(phi: f64, near: f64) -> f64 {
+    phi + PI * ((near - phi) / PI).round()
+}
+
+impl Observer {
+    /// No mismatch known, no sample yet.
+    pub fn new(settings: ObserverSettings) -> Self {
+        Self {
+            settings,
+            delta: 0.0,
+            slope: 0.0,
+            anchor: 0.0,
+            last_model: None,
+            last_delta_meas: None,
+            last_accepted: None,
+            last_sample_tick: None,
+            pending: None,
+            rejects: 0,
+            bands: [None; MAX_BANDS],
+            band_count: 0,
+            snaps: 0,
+            outliers: 0,
+        }
+    }
+
+    /// The mismatch estimate δ̂ at the anchor (the wanted axis), rad.
+    pub fn delta(&self) -> f64 {
+        self.delta
+    }
+
+    /// The estimated slope dδ/dφ.
+    pub fn slope(&self) -> f64 {
+        self.slope
+    }
+
+    /// δ̂ at the axis `phi`: `a + s·(φ − φ_anchor)`.
+    #[inline]
+    pub fn delta_at(&self, phi: f64) -> f64 {
+        self.delta + self.slope * (phi - self.anchor)
+    }
+
+    /// Moves the anchor to the wanted axis `phi`, carrying the level along the slope.
+    #[inline]
+    pub fn move_anchor(&mut self, phi: f64) {
+        let m = self.settings.max_correction_rad;
+        self.delta = self.delta_at(phi).clamp(-m, m);
+        self.anchor = phi;
+    }
+
+    /// The last accepted axis (unwrapped), rad.
+    pub fn last_accepted(&self) -> Option<f64> {
+        self.last_accepted
+    }
+
+    /// The tick of the last sample (accepted or not).
+    pub fn last_sample_tick(&self) -> Option<u64> {
+        self.last_sample_tick
+    }
+
+    /// Snaps detected so far.
+    pub fn snaps(&self) -> u64 {
+        self.snaps
+    }
+
+    /// Outliers rejected so far.
+    pub fn outliers(&self) -> u64 {
+        self.outliers
+    }
+
+    /// The plant's bands learned from snaps.
+    pub fn bands(&self) -> impl Iterator<Item = Band> + '_ {
+        self.bands[..self.band_count].iter().flatten().copied()
+    }
+
+    /// Takes one sample of the axis (mod π) that arrived at `tick`, with the model's
+    /// prediction of the axis for the phase applied when it was taken. With `integrate`,
+    /// δ̂ moves by `gain` (k of the module doc) towards the measured mismatch.
+    pub fn sample(
+        &mut self,
+        tick: u64,
+        phi_measured: f64,
+        model_phi: f64,
+        integrate: bool,
+        gain: f64,
+    ) -> SampleOutcome {
+        self.last_sample_tick = Some(tick);
+        let guess = model_phi + self.delta_at(model_phi + self.delta);
+        let phi = unwrap_near(phi_measured, guess);
+        if !phi.is_finite() {
+            self.outliers += 1;
+            return SampleOutcome::Outlier;
+        }
+        // The gate widens with the commanded motion since the last sample (a fast move is
+        // predicted less well); a snap is a jump the command does not explain.
+        let commanded = self.last_model.map_or(0.0, |l| (model_phi - l).abs());
+        self.last_model = Some(model_phi);
+        let gate = self.settings.gate_rad + commanded;
+        let innovation = phi - (model_phi + self.delta_at(phi));
+        if innovation.abs() <= gate {
+            self.pending = None;
+            self.rejects = 0;
+            let delta_meas = phi - model_phi;
+            let moved = self.last_accepted.map(|l| phi - l);
+            let change = self.last_delta_meas.map(|l| delta_meas - l);
+            self.last_accepted = Some(phi);
+            self.last_delta_meas = Some(delta_meas);
+            if integrate {
+                let nu = innovation.clamp(-1.0, 1.0);
+                let m = self.settings.max_correction_rad;
+                self.delta = (self.delta + gain * nu).clamp(-m, m);
+                if let (Some(d_phi), Some(d_delta)) = (moved, change) {
+                    let h0 = SLOPE_MOTION_RAD;
+                    let e = d_delta - self.slope * d_phi;
+                    self.slope = (self.slope + SLOPE_STEP * e * d_phi / (d_phi * d_phi + h0 * h0))
+                        .clamp(-MAX_SLOPE, MAX_SLOPE);
+                }
+            }
+            return SampleOutcome::Accepted;
+        }
+        let confirmed = self.pending.is_some_and(|p| (phi - p).abs() <= gate)
+            || self.rejects + 1 >= CONFIRM_AFTER_REJECTS;
+        if !confirmed {
+            self.pending = Some(phi);
+            self.rejects += 1;
+            self.outliers += 1;
+            return SampleOutcome::Outlier;
+        }
+        // A jump: the shell is elsewhere for good.
+        let before = self.last_accepted.unwrap_or(guess);
+        self.pending = None;
+        self.rejects = 0;
+        self.last_accepted = Some(phi);
+        let m = self.settings.max_correction_rad;
+        self.delta = (phi - model_phi).clamp(-m, m);
+        self.slope = 0.0;
+        self.anchor = phi;
+        self.last_delta_meas = Some(phi - model_phi);
+        self.snaps += 1;
+        self.learn_band(before, phi);
+        SampleOutcome::Snap { before, after: phi }
+    }
+
+    fn learn_band(&mut self, a: f64, b: f64) {
+        let (lo, hi) = (a.min(b), a.max(b));
+        if !(hi - lo < PI) {
+            return;
+        }
+        // Merge with a band it overlaps (any turn), else keep it.
+        for slot in self.bands[..self.band_count].iter_mut().flatten() {
+            let near = slot.near(0.5 * (lo + hi));
+            if near.lo_rad <= hi && lo <= near.hi_rad {
+                let shift = near.lo_rad - slot.lo_rad;
+                slot.lo_rad = near.lo_rad.min(lo) - shift;
+                slot.hi_rad = near.hi_rad.max(hi) - shift;
+                return;
+            }
+        }
+        if self.band_count < MAX_BANDS {
+            self.bands[self.band_count] = Some(Band {
+                lo_rad: lo,
+                hi_rad: hi,
+            });
+            self.band_count += 1;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn obs() -> Observer {
+        Observer::new(ObserverSettings {
+            integral_time_s: 0.1,
+            max_correction_rad: 0.35,
+            gate_rad: 0.06,
+        })
+    }
+
+    #[test]
+    fn unwrap_picks_the_copy_nearest_the_prediction() {
+        for k in -5..5 {
+            let truth = 0.3 + k as f64 * PI + 0.01;
+            let wrapped = truth.rem_euclid(PI)
+                - if truth.rem_euclid(PI) > PI / 2.0 {
+                    PI
+                } else {
+                    0.0
+                };
+            assert!((unwrap_near(wrapped, truth - 0.4) - truth).abs() < 1e-12);
+            assert!((unwrap_near(wrapped, truth + 1.5) - truth).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn converges_to_a_constant_mismatch_geometrically() {
+        let mut o = obs();
+        let k = 0.2;
+        // The plant is the model shifted by 0.05 rad; the servo commands 1 − δ̂.
+        for n in 0..60u64 {
+            let out = o.sample(n, 1.05 - o.delta(), 1.0 - o.delta(), true, k);
+            assert_eq!(out, SampleOutcome::Accepted);
+            let expect = 0.05 * (1.0 - (1.0f64 - k).powi(n as i32 + 1));
+            assert!((o.delta() - expect).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn an_isolated_outlier_is_rejected_and_a_jump_is_confirmed() {
+        let mut o = obs();
+        assert_eq!(o.sample(0, 0.5, 0.5, true, 0.2), SampleOutcome::Accepted);
+        assert_eq!(o.sample(1, 0.9, 0.5, true, 0.2), SampleOutcome::Outlier);
+        assert_eq!(o.sample(2, 0.5, 0.5, true, 0.2), SampleOutcome::Accepted);
+        assert_eq!(o.delta(), 0.0);
+        assert_eq!(o.sample(3, 0.8, 0.5, true, 0.2), SampleOutcome::Outlier);
+        match o.sample(4, 0.81, 0.5, true, 0.2) {
+            SampleOutcome::Snap { before, after } => {
+                assert_eq!(before, 0.5);
+                assert!((after - 0.81).abs() < 1e-12);
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!((o.delta() - 0.31).abs() < 1e-12);
+        let b: Vec<Band> = o.bands().collect();
+        assert_eq!(b.len(), 1);
+        assert!(b[0].contains(0.6) && b[0].contains(0.6 + PI) && !b[0].contains(0.9));
+    }
+
+    /// The slope of a mismatch that grows along the axis is learnt from a move, and δ̂ then
+    /// follows the move without the level's lag.
+    #[test]
+    fn the_slope_is_learnt_from_motion() {
+        let mut o = obs();
+        let delta_true = |phi: f64| 0.02 + 0.5 * (phi - 1.0);
+        let mut phi = 0.6;
+        o.move_anchor(phi);
+        for n in 0..60u64 {
+            phi += 0.01;
+            o.move_anchor(phi);
+            let model = phi - o.delta_at(phi);
+            o.sample(
+                n,
+                model + delta_true(model + o.delta_at(phi)),
+                model,
+                true,
+                0.2,
+            );
+        }
+        assert!((o.slope() - 0.5).abs() < 0.05, "slope {}", o.slope());
+        let phi = phi + 0.01;
+        o.move_anchor(phi);
+        let model = phi - o.delta();
+        // The plant lands near the wanted axis: the residual is second order.
+        let plant = model + delta_true(phi);
+        assert!((plant - phi).abs() < 0.02, "{plant} vs {phi}");
+    }
+
+    /// Anti-windup: a mismatch that cannot be corrected (the phase held) leaves δ̂ bounded
+    /// by the clamp, whatever the duration.
+    #[test]
+    fn the_integrator_is_bounded() {
+        let mut o = obs();
+        // The measured axis drifts away slowly (within the gate each time).
+        let mut phi = 0.0;
+        for n in 0..100_000u64 {
+            phi += 0.001;
+            o.sample(n, phi, 0.0, true, 0.5);
+            assert!(o.delta().abs() <= 0.35);
+        }
+        assert_eq!(o.delta().abs(), 0.35);
+    }
+}
