@@ -37,6 +37,19 @@ pub struct Args {
     /// Rate of the measured-state feedback, Hz.
     #[arg(long, default_value_t = 50.0)]
     pub feedback_hz: f64,
+    /// Delay of each feedback sample from measurement to sending, ms (a camera's latency).
+    #[arg(long, default_value_t = 0.0)]
+    pub feedback_latency_ms: f64,
+    /// Gaussian noise on the measured θ, rad (standard deviation).
+    #[arg(long, default_value_t = 0.0)]
+    pub feedback_noise_rad: f64,
+    /// Seed of the feedback noise.
+    #[arg(long, default_value_t = 1)]
+    pub feedback_seed: u64,
+    /// Fault injection: stop sending feedback this many seconds after a controller became
+    /// active (the wire and the amplifier carry on).
+    #[arg(long)]
+    pub feedback_stop_after_s: Option<f64>,
     /// Amplifier first-order lag time constant, ms (0: ideal amplifier).
     #[arg(long, default_value_t = 0.0)]
     pub lag_ms: f64,
@@ -54,6 +67,28 @@ impl Args {
             return Err(Failure::BadInput(format!(
                 "--feedback-hz {}: must lie in (0, 1000]",
                 self.feedback_hz
+            )));
+        }
+        if !(self.feedback_latency_ms.is_finite()
+            && (0.0..=1000.0).contains(&self.feedback_latency_ms))
+        {
+            return Err(Failure::BadInput(format!(
+                "--feedback-latency-ms {}: must lie in [0, 1000]",
+                self.feedback_latency_ms
+            )));
+        }
+        if !(self.feedback_noise_rad.is_finite() && (0.0..=1.0).contains(&self.feedback_noise_rad))
+        {
+            return Err(Failure::BadInput(format!(
+                "--feedback-noise-rad {}: must lie in [0, 1]",
+                self.feedback_noise_rad
+            )));
+        }
+        if let Some(s) = self.feedback_stop_after_s
+            && !(s.is_finite() && s >= 0.0)
+        {
+            return Err(Failure::BadInput(format!(
+                "--feedback-stop-after-s {s}: must be finite and >= 0"
             )));
         }
         if !(self.lag_ms.is_finite() && self.lag_ms >= 0.0) {

@@ -132,8 +132,11 @@ fn run(a: Args) -> Result<(), Failure> {
         .as_ref()
         .ok_or_else(|| bad("hil-sim needs [backend.calibration] (the module's DAC)".into()))?;
     let cal = calibration_from(cal_cfg).map_err(|e| bad(format!("backend.calibration: {e}")))?;
-    let shell = cfg.shell_params().map_err(|e| bad(e.to_string()))?;
-    let act = cfg.actuator_params().map_err(|e| bad(e.to_string()))?;
+    // The simulated shell: [shell]/[actuators] with the [plant] overrides.
+    let shell = cfg.plant_shell_params().map_err(|e| bad(e.to_string()))?;
+    let act = cfg
+        .plant_actuator_params()
+        .map_err(|e| bad(e.to_string()))?;
     a.check()?;
     let protocol = a.protocol.unwrap_or(match cfg.backend.kind {
         BackendKind::Slcan | BackendKind::Can => Protocol::Slcan,
@@ -151,7 +154,7 @@ fn run(a: Args) -> Result<(), Failure> {
 
     let (port, far) = open_wire(&a, &cfg, protocol, (node, heartbeat_ms), cal)?;
     let log = log::SimLog::open(a.log.as_deref(), &cfg)?;
-    let plant = Plant::new(cal, shell, &act, cfg.sim_fidelity(), a.lag_ms);
+    let plant = Plant::new(cal, shell, &act, cfg.plant_fidelity(), a.lag_ms);
     let session = Session::new(port, far, plant, log);
     session.event(
         EventKind::Start,
@@ -167,5 +170,16 @@ fn run(a: Args) -> Result<(), Failure> {
         },
         2 * heartbeat_ms
     );
-    session.run(&STOP, a.feedback_hz)
+    let sensor = precess::backend::sensor::SimSensor::new(
+        precess::config::SensorSpec {
+            rate_hz: a.feedback_hz,
+            latency_s: a.feedback_latency_ms * 1e-3,
+            noise_rad: a.feedback_noise_rad,
+            quantisation_rad: 0.0,
+            seed: a.feedback_seed,
+            stop_after_s: None,
+        },
+        precess::control::AxisMap::of_shell(&shell),
+    );
+    session.run(&STOP, sensor, a.feedback_stop_after_s)
 }

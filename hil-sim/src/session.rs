@@ -5,6 +5,8 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use precess::backend::sensor::SimSensor;
+use precess::log::MeasuredSample;
 use precess::log::messages::EventKind;
 use precess::wire::canopen::{Feedback, FeedbackCodes};
 use precess::wire::peer::PeerEvent;
@@ -66,9 +68,13 @@ impl Session {
     ///
     /// # Errors
     /// The log's failure to finish.
-    pub fn run(mut self, stop: &AtomicBool, feedback_hz: f64) -> Result<(), crate::Failure> {
-        let fb_period_ns = (1e9 / feedback_hz) as u64;
-        let mut next_fb = fb_period_ns;
+    pub fn run(
+        mut self,
+        stop: &AtomicBool,
+        mut sensor: SimSensor,
+        feedback_stop_after_s: Option<f64>,
+    ) -> Result<(), crate::Failure> {
+        let mut active_since: Option<u64> = None;
         let mut next_stats = STATS_NS;
         let mut reported = (0u64, 0u64);
         let mut session_active = false;
@@ -106,11 +112,17 @@ impl Session {
                 self.on_event(ev, self.far.codes());
             }
             let now = self.now_ns();
-            if now >= next_fb {
-                next_fb = now + fb_period_ns;
-                self.send_feedback();
+            // The feedback: sampled at --feedback-hz, noisy and late as configured.
+            if let Some(m) = sensor.observe(now as f64 * 1e-9, &self.plant.sample()) {
+                let cut = feedback_stop_after_s
+                    .zip(active_since)
+                    .is_some_and(|(s, since)| now.saturating_sub(since) as f64 * 1e-9 > s);
+                self.send_feedback(m, cut);
             }
             let active = self.active();
+            if active && active_since.is_none() {
+                active_since = Some(now);
+            }
             if active != session_active {
                 session_active = active;
                 say(if active {
@@ -224,16 +236,16 @@ impl Session {
         recent && self.far.running()
     }
 
-    fn send_feedback(&mut self) {
+    /// Logs the plant and sends the measured sample `m` (unless `cut`, or no controller).
+    fn send_feedback(&mut self, m: MeasuredSample, cut: bool) {
         self.log.plant(self.now_ns(), &self.plant);
-        if !self.active() {
+        if !self.active() || cut {
             return;
         }
-        let s = self.plant.sample();
         let fb = Feedback {
-            theta_rad: s.theta_rad,
-            phi_rad: s.phi_rad,
-            w_a_m: s.w_a_m,
+            theta_rad: m.theta_rad,
+            phi_rad: m.phi_rad,
+            w_a_m: m.w_a_m,
         };
         let Ok(q) = FeedbackCodes::quantise(&fb) else {
             return;

@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 
+mod bench_servo;
 mod identify;
 mod progress;
 mod run;
@@ -75,7 +76,7 @@ enum Command {
     /// The uniform-curvature shell model: equilibria, tracking, thresholds.
     #[command(subcommand)]
     Uc(uc::UcCommand),
-    /// Benchmarks: the model's speed against error, the loop's timing.
+    /// Benchmarks: the model's speed against error, the loop's timing, the servo.
     #[command(subcommand)]
     Bench(uc::BenchCommand),
     /// Reading run logs.

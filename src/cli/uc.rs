@@ -69,6 +69,9 @@ pub enum BenchCommand {
     /// Timing of an empty fixed-rate loop on this machine (real clock, best-effort real-time
     /// settings): lateness percentiles and overruns.
     Loop(BenchLoopArgs),
+    /// The servo's speed against error in virtual time: steps, hold, tracking against the
+    /// axis rate; open loop, feedforward, feedback; two sensors, five plants, both shapes.
+    Servo(super::bench_servo::BenchServoArgs),
 }
 
 /// Arguments of `bench loop`.
@@ -265,8 +268,30 @@ fn threshold(a: ThresholdArgs) -> CliResult {
         ..ThresholdOptions::default()
     };
     let th = precess::model::threshold::thresholds(&shell, &act, &opts);
+    // Both shapes of [waveform] shape, the window centred in the config's [limits].
+    let limits = Config::load_for_model(&a.config)
+        .map(|c| (c.limits.min_v, c.limits.max_v))
+        .map_err(|e| CliError::bad_input(e.to_string()))?;
+    let shapes: Vec<precess::control::ShapeThresholds> = [
+        precess::actuation::Shape::Cardioid,
+        precess::actuation::Shape::window(limits.0, limits.1),
+    ]
+    .into_iter()
+    .map(|shape| {
+        precess::control::shape_thresholds(
+            &shell,
+            &act,
+            shape,
+            limits,
+            a.tolerance_v,
+            a.steps as usize,
+        )
+    })
+    .collect();
     if a.json {
-        println!("{}", serde_json::to_string(&th).expect("serialisable"));
+        let mut v = serde_json::to_value(th).expect("serialisable");
+        v["shapes"] = serde_json::to_value(&shapes).expect("serialisable");
+        println!("{}", serde_json::to_string(&v).expect("serialisable"));
     } else {
         let f = |v: Option<f64>| {
             v.map(|x| format!("{x:.6} V"))
@@ -292,6 +317,16 @@ fn threshold(a: ThresholdArgs) -> CliResult {
             "rho* = {:.6e}, rho** = {:.6e} (eq:rhostar); bisection tolerance {} V, {} steps/cycle",
             th.rho_star, th.rho_double_star, th.tolerance_v, th.steps_per_cycle
         );
+        for s in &shapes {
+            println!(
+                "shape {:<8} (centre {}, V̄ up to {} V): V* {}, V** {}",
+                s.shape,
+                s.centre_v.map_or("V̄/2".to_owned(), |c| format!("{c} V")),
+                s.max_amplitude_v,
+                f(s.v_star),
+                f(s.v_double_star)
+            );
+        }
     }
     Ok(())
 }
@@ -333,6 +368,7 @@ fn equilibria(a: EquilibriaArgs) -> CliResult {
 /// Runs a `bench` command.
 pub fn run_bench(cmd: BenchCommand) -> CliResult {
     match cmd {
+        BenchCommand::Servo(a) => super::bench_servo::run(a),
         BenchCommand::Loop(a) => {
             if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 86_400.0) {
                 return Err(CliError::bad_input(format!(

@@ -385,7 +385,7 @@ pub(super) fn load_trajectory(c: &mut Config) -> Result<(), ConfigError> {
             )));
         };
         if let Some(prev) = rows.last()
-            && !(t > prev[0])
+            && (t <= prev[0] || t.is_nan())
         {
             return Err(bad(format!(
                 "line {}: t_s = {t} must be above the previous {}",
@@ -484,7 +484,7 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
                         phi,
                         "phi_rad must be finite and within ±1e6 rad",
                     )?;
-                    if i > 0 && !(t > s.steps[i - 1][0]) {
+                    if i > 0 && (t <= s.steps[i - 1][0] || t.is_nan()) {
                         return Err(fail(
                             &format!("{key}[0]"),
                             t.to_string(),

@@ -18,10 +18,14 @@
 //!
 //! **Slope**: moving fast, a level alone lags the mismatch by T_i·(dδ/dφ)·φ̇ — degrees near
 //! the shell's soft spots, where a stiffer or softer real shell differs most. The observer
-//! therefore also estimates the local slope s = dδ/dφ from consecutive samples (normalised
-//! LMS on `Δδ_meas = s·Δφ_measured`: `s ← s + μ(Δδ_meas − sΔφ)Δφ/(Δφ² + h₀²)`, |s| ≤ 0.9)
-//! and carries the level along as the wanted axis moves: `δ̂(φ) = a + s·(φ − φ_anchor)`.
-//! Holding still (Δφ ≈ 0), s is inert.
+//! therefore also estimates the local slope from consecutive samples and carries the level
+//! along as the wanted axis moves: `δ̂(φ) = a + s·(φ − φ_anchor)`. The regressor is the
+//! model's (commanded) motion between the samples, noise-free — the measured motion would
+//! share the sensor's noise with Δδ and bias the slope towards 1: normalised LMS on
+//! `Δδ_meas = r·Δφ_model`, `r ← r + μ(Δδ_meas − rΔφ_model)Δφ_model/(Δφ_model² + h₀²)`, and
+//! s = r/(1 + r) (dδ per plant axis), |s| ≤ 0.9, each time the command has moved by h₀
+//! since the last update (so the rate of learning per distance does not depend on the
+//! sensor's rate). Holding still, s is inert.
 //!
 //! **Anti-windup**: δ̂ estimates the mismatch of the plant with the model driven by the
 //! phase that was *applied*, so a held or rate-limited phase cannot wind it up; it is also
@@ -82,9 +86,12 @@ pub struct Observer {
     /// Level a: δ̂ at the anchor.
     delta: f64,
     slope: f64,
+    /// dδ/dφ_model (the slope in model coordinates).
+    ratio: f64,
     anchor: f64,
     last_model: Option<f64>,
-    last_delta_meas: Option<f64>,
+    /// (model axis, measured mismatch) of the sample the slope was last updated at.
+    slope_ref: Option<(f64, f64)>,
     last_accepted: Option<f64>,
     last_sample_tick: Option<u64>,
     pending: Option<f64>,
@@ -108,9 +115,10 @@ impl Observer {
             settings,
             delta: 0.0,
             slope: 0.0,
+            ratio: 0.0,
             anchor: 0.0,
             last_model: None,
-            last_delta_meas: None,
+            slope_ref: None,
             last_accepted: None,
             last_sample_tick: None,
             pending: None,
@@ -171,6 +179,21 @@ impl Observer {
         self.bands[..self.band_count].iter().flatten().copied()
     }
 
+    /// Takes a sample that cannot be judged against the model (ramps: the amplitude is not
+    /// the model's): unwrapped near the last one and kept as the shell's position.
+    pub fn follow(&mut self, tick: u64, phi_measured: f64) {
+        self.last_sample_tick = Some(tick);
+        let near = self.last_accepted.unwrap_or(0.0);
+        let phi = unwrap_near(phi_measured, near);
+        if phi.is_finite() {
+            self.last_accepted = Some(phi);
+            self.pending = None;
+            self.rejects = 0;
+            self.last_model = None;
+            self.slope_ref = None;
+        }
+    }
+
     /// Takes one sample of the axis (mod π) that arrived at `tick`, with the model's
     /// prediction of the axis for the phase applied when it was taken. With `integrate`,
     /// δ̂ moves by `gain` (k of the module doc) towards the measured mismatch.
@@ -191,27 +214,32 @@ impl Observer {
         }
         // The gate widens with the commanded motion since the last sample (a fast move is
         // predicted less well); a snap is a jump the command does not explain.
-        let commanded = self.last_model.map_or(0.0, |l| (model_phi - l).abs());
+        let commanded = self.last_model.map(|l| model_phi - l);
         self.last_model = Some(model_phi);
-        let gate = self.settings.gate_rad + commanded;
+        let gate = self.settings.gate_rad + commanded.map_or(0.0, f64::abs);
         let innovation = phi - (model_phi + self.delta_at(phi));
         if innovation.abs() <= gate {
             self.pending = None;
             self.rejects = 0;
             let delta_meas = phi - model_phi;
-            let moved = self.last_accepted.map(|l| phi - l);
-            let change = self.last_delta_meas.map(|l| delta_meas - l);
             self.last_accepted = Some(phi);
-            self.last_delta_meas = Some(delta_meas);
             if integrate {
                 let nu = innovation.clamp(-1.0, 1.0);
                 let m = self.settings.max_correction_rad;
                 self.delta = (self.delta + gain * nu).clamp(-m, m);
-                if let (Some(d_phi), Some(d_delta)) = (moved, change) {
-                    let h0 = SLOPE_MOTION_RAD;
-                    let e = d_delta - self.slope * d_phi;
-                    self.slope = (self.slope + SLOPE_STEP * e * d_phi / (d_phi * d_phi + h0 * h0))
-                        .clamp(-MAX_SLOPE, MAX_SLOPE);
+                let h0 = SLOPE_MOTION_RAD;
+                let (ref_model, ref_delta) = *self.slope_ref.get_or_insert((model_phi, delta_meas));
+                let d_model = model_phi - ref_model;
+                if d_model.abs() >= h0 {
+                    self.slope_ref = Some((model_phi, delta_meas));
+                    let e = (delta_meas - ref_delta) - self.ratio * d_model;
+                    // r within the range that gives |s| ≤ MAX_SLOPE.
+                    let r_max = MAX_SLOPE / (1.0 - MAX_SLOPE);
+                    let r_min = -MAX_SLOPE / (1.0 + MAX_SLOPE);
+                    self.ratio = (self.ratio
+                        + SLOPE_STEP * e * d_model / (d_model * d_model + h0 * h0))
+                        .clamp(r_min, r_max);
+                    self.slope = self.ratio / (1.0 + self.ratio);
                 }
             }
             return SampleOutcome::Accepted;
@@ -232,8 +260,9 @@ impl Observer {
         let m = self.settings.max_correction_rad;
         self.delta = (phi - model_phi).clamp(-m, m);
         self.slope = 0.0;
+        self.ratio = 0.0;
         self.anchor = phi;
-        self.last_delta_meas = Some(phi - model_phi);
+        self.slope_ref = None;
         self.snaps += 1;
         self.learn_band(before, phi);
         SampleOutcome::Snap { before, after: phi }
@@ -241,7 +270,7 @@ impl Observer {
 
     fn learn_band(&mut self, a: f64, b: f64) {
         let (lo, hi) = (a.min(b), a.max(b));
-        if !(hi - lo < PI) {
+        if hi - lo >= PI || (hi - lo).is_nan() {
             return;
         }
         // Merge with a band it overlaps (any turn), else keep it.

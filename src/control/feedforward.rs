@@ -166,7 +166,7 @@ impl InverseTable {
                 continue;
             }
             let delta = (b.t - a.t) / self.h;
-            if !(delta > 0.0) {
+            if delta <= 0.0 || delta.is_nan() {
                 continue;
             }
             let (al, be) = (a.slope / delta, b.slope / delta);
@@ -411,7 +411,7 @@ mod tests {
             let (t2, _) = tab.phase_of(phi + PI).unwrap();
             assert!((t2 - t - TAU).abs() < 1e-9);
         }
-        assert_eq!(tab.phase_of(0.0).unwrap().0.abs() < 1e-12, true);
+        assert!(tab.phase_of(0.0).unwrap().0.abs() < 1e-12);
     }
 
     #[test]

@@ -166,7 +166,7 @@ impl Law {
         let (g0, gc, gs) = self.g_coefficients(theta);
         let rho = gc.hypot(gs);
         let mut out = [None, None];
-        if !(rho > 0.0) || !(g0.abs() <= rho) {
+        if rho <= 0.0 || rho.is_nan() || g0.abs() > rho || g0.is_nan() {
             return (out, 0);
         }
         let psi = gs.atan2(gc);

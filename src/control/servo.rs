@@ -187,6 +187,9 @@ pub struct Servo {
     aborted: bool,
     lost_count: u64,
     crossing_side: Option<Side>,
+    /// After a snap across a band: the side the shell landed on, kept until the reference
+    /// gets there too or clearly turns back (no way back across a fold without a command).
+    latch: Option<(Band, Side)>,
     band_hold: bool,
     events: [Option<ServoEvent>; EVENT_SLOTS],
     n_events: usize,
@@ -198,6 +201,25 @@ impl Servo {
     /// model's branch at `[waveform] amplitude_v` for the config's shape, derives the rate
     /// limits, and refuses a reference inside an unreachable band.
     pub fn new(cfg: &Config) -> Result<Self, ServoError> {
+        let table = Self::model_table(cfg)?;
+        Self::with_table(cfg, table)
+    }
+
+    /// The inverse table of the config's model at its shape and amplitude (what
+    /// [`new`](Self::new) builds; runs of the same model may share it).
+    pub fn model_table(cfg: &Config) -> Result<InverseTable, ServoError> {
+        let law = Law::new(
+            &cfg.shell_params()?,
+            &cfg.actuator_params()?,
+            cfg.shape(),
+            cfg.waveform.amplitude_v,
+        );
+        Ok(InverseTable::build(&law, 0.0, 0.0))
+    }
+
+    /// [`new`](Self::new) with a table built by [`model_table`](Self::model_table) for the
+    /// same model, shape and amplitude.
+    pub fn with_table(cfg: &Config, table: InverseTable) -> Result<Self, ServoError> {
         let s = cfg.servo.as_ref().ok_or(ServoError::NoServo)?;
         let shell = cfg.shell_params()?;
         let act = cfg.actuator_params()?;
@@ -205,7 +227,6 @@ impl Servo {
         let amplitude_v = cfg.waveform.amplitude_v;
         let law = Law::new(&shell, &act, shape, amplitude_v);
         let phi_start = 0.0;
-        let table = InverseTable::build(&law, phi_start, 0.0);
         if table.phase_of(phi_start).is_err() {
             return Err(ServoError::NoBranch {
                 phi_rad: phi_start,
@@ -285,6 +306,7 @@ impl Servo {
             aborted: false,
             lost_count: 0,
             crossing_side: None,
+            latch: None,
             band_hold: false,
             events: [None; EVENT_SLOTS],
             n_events: 0,
@@ -382,8 +404,21 @@ impl Servo {
             .map(|b| b.near(phi))
     }
 
-    /// The reference with known bands replaced by their edge on the shell's side.
-    fn effective(&self, phi: f64, rate: f64) -> (f64, f64, bool) {
+    /// The reference with known bands replaced by their edge on the shell's side, and held
+    /// on the landing side of a snap until the reference crosses the band too (or turns back
+    /// by more than the band's width: a commanded crossing back).
+    fn effective(&mut self, phi: f64, rate: f64) -> (f64, f64, bool) {
+        if let Some((band, side)) = self.latch {
+            let b = band.near(phi);
+            let width = b.hi_rad - b.lo_rad;
+            let m = self.band_margin_rad;
+            match side {
+                Side::Above if phi >= b.hi_rad || phi < b.lo_rad - width => self.latch = None,
+                Side::Below if phi <= b.lo_rad || phi > b.hi_rad + width => self.latch = None,
+                Side::Above => return (b.hi_rad + m, 0.0, true),
+                Side::Below => return (b.lo_rad - m, 0.0, true),
+            }
+        }
         match self.band_containing(phi) {
             None => (phi, rate, false),
             Some(b) => {
@@ -466,13 +501,14 @@ impl Servo {
             } else {
                 wanted
             };
-            if hold && !self.band_hold {
-                if let Some(b) = self.band_containing(phi_r) {
-                    self.push_event(ServoEvent::Band {
-                        lo_rad: b.lo_rad,
-                        hi_rad: b.hi_rad,
-                    });
-                }
+            if hold
+                && !self.band_hold
+                && let Some(b) = self.band_containing(phi_r)
+            {
+                self.push_event(ServoEvent::Band {
+                    lo_rad: b.lo_rad,
+                    hi_rad: b.hi_rad,
+                });
             }
             self.band_hold = hold;
         }
@@ -586,17 +622,20 @@ impl Servo {
             .last_sample_tick()
             .map_or(1, |l| tick.saturating_sub(l).max(1));
         let gain = 1.0 - (-(gap as f64 * self.dt_s) / self.integral_time_s).exp();
-        let integrate = self.started
-            && taken >= self.plateau_start
-            && taken < self.plateau_end
-            && self.crossing_side.is_none();
-        let outcome = self
-            .observer
-            .sample(tick, m.phi_rad, model_phi, integrate, gain);
+        let in_plateau = self.started && taken >= self.plateau_start && taken < self.plateau_end;
         if self.lost && !self.aborted {
             self.lost = false;
             self.push_event(ServoEvent::FeedbackRestored);
         }
+        if !in_plateau {
+            // Ramps: the amplitude is not the model's; the sample only says where the shell is.
+            self.observer.follow(tick, m.phi_rad);
+            return;
+        }
+        let integrate = self.crossing_side.is_none();
+        let outcome = self
+            .observer
+            .sample(tick, m.phi_rad, model_phi, integrate, gain);
         match outcome {
             SampleOutcome::Accepted => {}
             SampleOutcome::Outlier => self.last.outlier = true,
@@ -608,6 +647,12 @@ impl Servo {
                         lo_rad: b.lo_rad,
                         hi_rad: b.hi_rad,
                     });
+                    let side = if after > before {
+                        Side::Above
+                    } else {
+                        Side::Below
+                    };
+                    self.latch = Some((b, side));
                 }
                 if self.started {
                     // The shell is where it landed: the shaped axis restarts there, so the

@@ -4,5 +4,6 @@ pub mod figures;
 pub mod model_bench;
 pub mod report;
 pub mod scene;
+pub mod servo_bench;
 pub mod svg;
 pub mod sweep;

@@ -84,8 +84,12 @@ pub struct SummaryThresholds {
 pub struct Summary {
     /// The sweep points.
     pub runs: Vec<SummaryRun>,
-    /// The thresholds.
+    /// The thresholds (of the config's shape when by simulation).
     pub thresholds: SummaryThresholds,
+    /// The config's `[waveform] shape`.
+    pub shape: &'static str,
+    /// V̄*, V̄** of the model for both shapes (the window centred in `[limits]`).
+    pub shapes: Vec<crate::control::ShapeThresholds>,
     /// The dynamic-fidelity companion runs.
     pub dynamic_runs: Vec<SummaryRun>,
     /// The tracker's amplitude scan.
@@ -115,6 +119,7 @@ fn summary_run(r: &RunResult) -> SummaryRun {
 /// The model's side of the report.
 struct ModelSide {
     thresholds: Thresholds,
+    shapes: Vec<crate::control::ShapeThresholds>,
     scan: Vec<ScanPoint>,
     regimes: Vec<TrackedTrace>,
 }
@@ -155,44 +160,59 @@ fn model_side(cfg: &Config) -> Result<ModelSide, SweepError> {
         ..ThresholdOptions::default()
     };
     let act = CardioidActuation::new(&shell, &act_p);
-    let ((th, scan), regimes) = rayon::join(
+    let limits = (cfg.limits.min_v, cfg.limits.max_v);
+    let shapes = [
+        crate::actuation::Shape::Cardioid,
+        crate::actuation::Shape::window(limits.0, limits.1),
+    ];
+    let (((th, scan), regimes), shapes) = rayon::join(
         || {
             rayon::join(
-                || thresholds(&shell, &act_p, &opts),
                 || {
-                    (0..SCAN_POINTS)
-                        .map(|i| {
-                            let a = 1500.0 * i as f64 / (SCAN_POINTS - 1) as f64;
-                            let c = track_cycle(&act, a, SCAN_STEPS);
-                            ScanPoint {
-                                amplitude_v: a,
-                                rotation_rad: c.theta_end - c.theta_start,
-                                snaps: c.snaps.len(),
-                            }
-                        })
-                        .collect::<Vec<_>>()
+                    rayon::join(
+                        || thresholds(&shell, &act_p, &opts),
+                        || {
+                            (0..SCAN_POINTS)
+                                .map(|i| {
+                                    let a = 1500.0 * i as f64 / (SCAN_POINTS - 1) as f64;
+                                    let c = track_cycle(&act, a, SCAN_STEPS);
+                                    ScanPoint {
+                                        amplitude_v: a,
+                                        rotation_rad: c.theta_end - c.theta_start,
+                                        snaps: c.snaps.len(),
+                                    }
+                                })
+                                .collect::<Vec<_>>()
+                        },
+                    )
+                },
+                || {
+                    // One amplitude per regime, placed from the linearised thresholds (the model's
+                    // own are only known after `thresholds`): 0.6 V̄*, midway, 1.15 V̄**.
+                    let lin = crate::model::threshold::v_double_star_linear(&shell, &act_p);
+                    [
+                        (0.3 * lin, "below V̄*: no precession"),
+                        (
+                            0.75 * lin,
+                            "between V̄* and V̄**: precession with snap-through",
+                        ),
+                        ((1.15 * lin).min(1500.0), "above V̄**: smooth precession"),
+                    ]
+                    .into_iter()
+                    .map(|(a, l)| tracked_trace(&act, a, format!("V̄ = {a:.0} V, {l}")))
+                    .collect::<Vec<_>>()
                 },
             )
         },
         || {
-            // One amplitude per regime, placed from the linearised thresholds (the model's
-            // own are only known after `thresholds`): 0.6 V̄*, midway, 1.15 V̄**.
-            let lin = crate::model::threshold::v_double_star_linear(&shell, &act_p);
-            [
-                (0.3 * lin, "below V̄*: no precession"),
-                (
-                    0.75 * lin,
-                    "between V̄* and V̄**: precession with snap-through",
-                ),
-                ((1.15 * lin).min(1500.0), "above V̄**: smooth precession"),
-            ]
-            .into_iter()
-            .map(|(a, l)| tracked_trace(&act, a, format!("V̄ = {a:.0} V, {l}")))
-            .collect::<Vec<_>>()
+            shapes
+                .map(|s| crate::control::shape_thresholds(&shell, &act_p, s, limits, 1e-3, 8192))
+                .to_vec()
         },
     );
     Ok(ModelSide {
         thresholds: th,
+        shapes,
         scan,
         regimes,
     })
@@ -227,6 +247,8 @@ pub fn write_report(dir: &Path, cfg: &Config, out: &SweepOutcome) -> Result<Path
     let summary = Summary {
         runs: out.runs.iter().map(summary_run).collect(),
         thresholds: thresholds.clone(),
+        shape: cfg.shape().name(),
+        shapes: model.shapes.clone(),
         dynamic_runs: out.dynamic.iter().map(summary_run).collect(),
         amplitude_scan: model.scan.clone(),
         times: out.times,
@@ -394,6 +416,29 @@ pub fn write_report(dir: &Path, cfg: &Config, out: &SweepOutcome) -> Result<Path
         w,
         "| paper, experiment (minimum for the quasi-static precession) | | {:.0}–{:.0} V |",
         EXPERIMENT_THRESHOLD_V[0], EXPERIMENT_THRESHOLD_V[1]
+    );
+    let _ = writeln!(
+        w,
+        "\nBy shape of the voltage law (model: tracking / root count; this sweep's shape is \
+         `{}`):\n\n| shape | centre of the swing | largest V̄ | V̄* | V̄** |\n|---|---|---|---|---|",
+        cfg.shape().name()
+    );
+    for s in &model.shapes {
+        let _ = writeln!(
+            w,
+            "| {} | {} | {:.0} V | {} | {} |",
+            s.shape,
+            s.centre_v.map_or("V̄/2".to_owned(), |c| format!("{c:.0} V")),
+            s.max_amplitude_v,
+            fmt_v(s.v_star),
+            fmt_v(s.v_double_star)
+        );
+    }
+    let _ = writeln!(
+        w,
+        "\nThe window swings each channel around the middle of `[limits]` (down to −500 V): a third \
+         more deviatoric authority than the cardioid at 1500 V, at the price of driving the MFCs \
+         negative, where their response is weaker and hysteretic (why the paper kept them positive)."
     );
     if let Some(t) = sim {
         let d = |a: Option<f64>, b: Option<f64>| match (a, b) {

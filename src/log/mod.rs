@@ -43,6 +43,6 @@ pub use scene::{
     SceneUpdate, TriangleListPrimitive, Vector3,
 };
 pub use sender::LogSender;
-pub use summary::{FaultEntry, PercentilesUs, RunSummary, summarize};
+pub use summary::{FaultEntry, PercentilesUs, RunSummary, ServoSummary, summarize};
 pub use tracing_layer::{LogClock, McapTracingLayer};
 pub use writer::{CONFIG_METADATA_NAME, LogOptions, LogStats, LogWriter};

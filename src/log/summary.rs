@@ -29,6 +29,36 @@ pub struct PercentilesUs {
     pub max: f64,
 }
 
+/// The servo's error over a run with `[servo]` (from `/servo/state`, every tick that had
+/// a measurement): |reference − measured axis|.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ServoSummary {
+    /// `/servo/state` messages.
+    pub ticks: u64,
+    /// Ticks with a measured axis (the error is known).
+    pub measured_ticks: u64,
+    /// New samples received.
+    pub samples: u64,
+    /// Median |error|, rad.
+    pub error_p50_rad: f64,
+    /// 95th percentile of |error|, rad.
+    pub error_p95_rad: f64,
+    /// 99th percentile of |error|, rad.
+    pub error_p99_rad: f64,
+    /// Largest |error|, rad.
+    pub error_max_rad: f64,
+    /// RMS error, rad.
+    pub error_rms_rad: f64,
+    /// Samples rejected as outliers.
+    pub outliers: u64,
+    /// Snaps detected from the measurements.
+    pub snaps: u64,
+    /// Ticks with the feedback lost (phase held).
+    pub feedback_lost_ticks: u64,
+    /// Ticks with the reference in a band (axis held at its edge).
+    pub band_hold_ticks: u64,
+}
+
 /// A fault event of the run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FaultEntry {
@@ -97,6 +127,8 @@ pub struct RunSummary {
     pub last_command_t_s: Option<f64>,
     /// Messages on known topics whose JSON could not be decoded.
     pub undecodable: u64,
+    /// The servo's error percentiles (runs with `[servo]`).
+    pub servo: Option<ServoSummary>,
 }
 
 /// Reads the log at `path` and summarises it. Fails only if the file cannot be read or is
@@ -145,6 +177,16 @@ struct StateView {
 }
 
 #[derive(Deserialize)]
+struct ServoView {
+    error_rad: Option<f64>,
+    new_sample: Option<bool>,
+    outlier: Option<bool>,
+    snap: Option<bool>,
+    feedback_lost: Option<bool>,
+    band_hold: Option<bool>,
+}
+
+#[derive(Deserialize)]
 struct EventView {
     t_s: Option<f64>,
     kind: String,
@@ -171,6 +213,8 @@ struct Accumulator {
     last_out_v: Option<[f64; 3]>,
     last_command_t_s: Option<f64>,
     undecodable: u64,
+    servo_errors: Vec<f64>,
+    servo_counts: [u64; 6],
 }
 
 impl Default for Accumulator {
@@ -195,6 +239,8 @@ impl Default for Accumulator {
             last_out_v: None,
             last_command_t_s: None,
             undecodable: 0,
+            servo_errors: Vec::new(),
+            servo_counts: [0; 6],
         }
     }
 }
@@ -276,6 +322,24 @@ impl Accumulator {
                     self.last_command_t_s = c.t_s.or(self.last_command_t_s);
                 })
                 .is_ok(),
+            topics::SERVO_STATE => serde_json::from_slice::<ServoView>(data)
+                .map(|s| {
+                    if let Some(e) = s.error_rad.filter(|e| e.is_finite()) {
+                        self.servo_errors.push(e.abs());
+                    }
+                    let flags = [
+                        s.new_sample,
+                        s.outlier,
+                        s.snap,
+                        s.feedback_lost,
+                        s.band_hold,
+                    ];
+                    self.servo_counts[0] += 1;
+                    for (c, f) in self.servo_counts[1..].iter_mut().zip(flags) {
+                        *c += u64::from(f == Some(true));
+                    }
+                })
+                .is_ok(),
             topics::SHELL_STATE => serde_json::from_slice::<StateView>(data)
                 .map(|s| self.snap_states += u64::from(s.snap == Some(true)))
                 .is_ok(),
@@ -300,12 +364,44 @@ impl Accumulator {
         self.undecodable += u64::from(!ok);
     }
 
+    fn servo_summary(&mut self) -> Option<ServoSummary> {
+        let [ticks, samples, outliers, snaps, lost, band] = self.servo_counts;
+        if ticks == 0 {
+            return None;
+        }
+        let e = &mut self.servo_errors;
+        e.sort_by(f64::total_cmp);
+        let q = |p: f64| {
+            if e.is_empty() {
+                f64::NAN
+            } else {
+                e[((e.len() - 1) as f64 * p).round() as usize]
+            }
+        };
+        let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len().max(1) as f64).sqrt();
+        Some(ServoSummary {
+            ticks,
+            measured_ticks: e.len() as u64,
+            samples,
+            error_p50_rad: q(0.5),
+            error_p95_rad: q(0.95),
+            error_p99_rad: q(0.99),
+            error_max_rad: q(1.0),
+            error_rms_rad: rms,
+            outliers,
+            snaps,
+            feedback_lost_ticks: lost,
+            band_hold_ticks: band,
+        })
+    }
+
     fn into_summary(
-        self,
+        mut self,
         path: PathBuf,
         truncated: bool,
         read_error: Option<String>,
     ) -> RunSummary {
+        let servo = self.servo_summary();
         let pointer_f64 = |p: &str| self.config.as_ref()?.pointer(p)?.as_f64();
         let backend = self
             .config
@@ -345,6 +441,7 @@ impl Accumulator {
             last_out_v: self.last_out_v,
             last_command_t_s: self.last_command_t_s,
             undecodable: self.undecodable,
+            servo,
             config: self.config,
             message_counts: self.counts,
             events: self.events,
@@ -436,6 +533,27 @@ impl fmt::Display for RunSummary {
             }
         }
         writeln!(f, "dropped      {} records", self.dropped_records)?;
+        if let Some(s) = &self.servo {
+            let deg = |r: f64| r.to_degrees();
+            writeln!(
+                f,
+                "servo        |error| p50 {:.4}°  p95 {:.4}°  p99 {:.4}°  max {:.4}°  rms {:.4}° \
+                 ({} of {} ticks measured, {} samples)",
+                deg(s.error_p50_rad),
+                deg(s.error_p95_rad),
+                deg(s.error_p99_rad),
+                deg(s.error_max_rad),
+                deg(s.error_rms_rad),
+                s.measured_ticks,
+                s.ticks,
+                s.samples
+            )?;
+            writeln!(
+                f,
+                "             {} outliers, {} snaps detected, feedback lost {} ticks, band hold {} ticks",
+                s.outliers, s.snaps, s.feedback_lost_ticks, s.band_hold_ticks
+            )?;
+        }
         if self.undecodable > 0 {
             writeln!(f, "undecodable  {} messages", self.undecodable)?;
         }

@@ -66,8 +66,8 @@ pub use thresholds::{ProbeRun, SimThresholds, thresholds_by_simulation};
 
 /// Default bisection tolerance of the thresholds by simulation, volts.
 pub const DEFAULT_THRESHOLD_TOLERANCE_V: f64 = 0.5;
-/// Largest amplitude a threshold search probes: the amplifier's top (the config cannot ask
-/// for more).
+/// Largest amplitude a threshold search probes with the cardioid: the amplifier's top (the
+/// config cannot ask for more); the window probes up to `limits.max_v − limits.min_v`.
 pub const THRESHOLD_MAX_V: f64 = 1500.0;
 /// Points kept per run for figures (θ, voltages, curvatures), evenly spaced in ticks.
 pub const TRACE_POINTS: u64 = 2000;

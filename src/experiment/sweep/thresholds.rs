@@ -11,7 +11,7 @@ use crate::config::{Config, Fidelity};
 use crate::runtime::control_loop::{LoopExit, StopSignal};
 
 use super::probe::{ClockKind, build_backend, drive};
-use super::{SweepError, SweepPoint, THRESHOLD_MAX_V, point_config};
+use super::{SweepError, SweepPoint, point_config};
 
 /// One threshold probe: amplitude, rotation over the plateau, snaps in the run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -36,7 +36,7 @@ impl ProbeRun {
 /// The thresholds located by simulation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimThresholds {
-    /// V̄* by simulation (None: not found up to 1500 V), volts.
+    /// V̄* by simulation (None: not found up to the shape's largest amplitude), volts.
     pub v_star: Option<f64>,
     /// V̄** by simulation, volts.
     pub v_double_star: Option<f64>,
@@ -81,15 +81,22 @@ fn probe(cfg: &Config, amplitude_v: f64, stop: &StopSignal) -> Result<(ProbeRun,
     ))
 }
 
-/// The probes' rate (the sweep's fastest) and their config at [`THRESHOLD_MAX_V`]
-/// (quasi-static, phase aligned as a sweep point).
+/// The largest amplitude the config's shape allows: [`THRESHOLD_MAX_V`](super::THRESHOLD_MAX_V)
+/// for the cardioid, `limits.max_v − limits.min_v` for the window.
+fn max_amplitude_v(cfg: &Config) -> f64 {
+    cfg.shape()
+        .max_amplitude_v(cfg.limits.min_v, cfg.limits.max_v)
+}
+
+/// The probes' rate (the sweep's fastest) and their config at the shape's largest
+/// amplitude (quasi-static, phase aligned as a sweep point).
 pub(super) fn probe_config(base: &Config) -> Result<(f64, Config), SweepError> {
     let rate = base
         .sweep
         .as_ref()
         .and_then(|s| s.rates_rad_per_s.iter().copied().max_by(f64::total_cmp))
         .unwrap_or(base.waveform.rate_rad_per_s);
-    let point = SweepPoint::new(rate, THRESHOLD_MAX_V, Fidelity::QuasiStatic);
+    let point = SweepPoint::new(rate, max_amplitude_v(base), Fidelity::QuasiStatic);
     Ok((rate, point_config(base, &point)?))
 }
 
@@ -102,13 +109,14 @@ fn bisect_sim(
 ) -> Result<(Option<f64>, Vec<ProbeRun>, u64), SweepError> {
     let mut probes = Vec::new();
     let mut ticks = 0;
-    let (top, n) = probe(cfg, THRESHOLD_MAX_V, stop)?;
+    let max = max_amplitude_v(cfg);
+    let (top, n) = probe(cfg, max, stop)?;
     ticks += n;
     probes.push(top);
     if !pred(&top) {
         return Ok((None, probes, ticks));
     }
-    let (mut lo, mut hi) = (0.0, THRESHOLD_MAX_V);
+    let (mut lo, mut hi) = (0.0, max);
     while hi - lo > tol {
         let mid = 0.5 * (lo + hi);
         let (p, n) = probe(cfg, mid, stop)?;
