@@ -1,5 +1,6 @@
 //! Config errors as the user reads them: one fixture per error class under
-//! `tests/fixtures/config/`, each checked against the exact full message (SPEC §8, STYLE 8);
+//! `tests/fixtures/config/`, each checked against the exact full message (SPEC §8, STYLE 8),
+//! the second-stage tables (`[servo]`, `[sensor]`, `[plant]`, `[waveform] shape`) included;
 //! plus the good configs in `config/`.
 
 use std::f64::consts::PI;
@@ -86,6 +87,58 @@ const CASES: &[(&str, &str)] = &[
         "wrong_type.toml",
         "tests/fixtures/config/wrong_type.toml: loop.rate_hz: invalid type: string \"fast\", \
          expected u32",
+    ),
+    (
+        "servo_bad_reference.toml",
+        "tests/fixtures/config/servo_bad_reference.toml: servo.reference: unknown variant `spin`, expected one of `hold`, `steps`, `rate`, `trajectory`",
+    ),
+    (
+        "servo_abort_before_timeout.toml",
+        "tests/fixtures/config/servo_abort_before_timeout.toml: servo.feedback_abort_ms = 100: must lie in (servo.feedback_timeout_ms = 200, 600000] ms",
+    ),
+    (
+        "servo_no_steps.toml",
+        "tests/fixtures/config/servo_no_steps.toml: servo.steps = []: reference = \"steps\" needs at least one [t_s, phi_rad] pair",
+    ),
+    (
+        "servo_bad_step_angle.toml",
+        "tests/fixtures/config/servo_bad_step_angle.toml: servo.steps[1][1] = \"pi/x\": not an angle: give a number or a multiple of pi such as \"pi/150\", \"2*pi/3\", \"3pi/4\", \"-pi/6\"",
+    ),
+    (
+        "servo_bad_gain.toml",
+        "tests/fixtures/config/servo_bad_gain.toml: servo.integral_time_s = 0: must lie in [0.001, 100] s",
+    ),
+    (
+        "servo_missing_csv.toml",
+        "tests/fixtures/config/servo_missing_csv.toml: servo.trajectory_csv = \"no_such.csv\": cannot read tests/fixtures/config/no_such.csv: No such file or directory (os error 2)",
+    ),
+    (
+        "sensor_rate_too_high.toml",
+        "tests/fixtures/config/sensor_rate_too_high.toml: sensor.rate_hz = 5000: must lie in (0, loop.rate_hz = 1000] Hz",
+    ),
+    (
+        "sensor_negative_noise.toml",
+        "tests/fixtures/config/sensor_negative_noise.toml: sensor.noise_rad = -0.01: must lie in [0, 1] rad",
+    ),
+    (
+        "plant_bad_alpha.toml",
+        "tests/fixtures/config/plant_bad_alpha.toml: plant.alpha = 0: must lie in (0, 100] (paper eq:Dmatrix)",
+    ),
+    (
+        "plant_unknown_key.toml",
+        "tests/fixtures/config/plant_unknown_key.toml: unknown key `alfa` in [plant]",
+    ),
+    (
+        "plant_nan_chi_scale.toml",
+        "tests/fixtures/config/plant_nan_chi_scale.toml: plant.chi_scale = NaN: must lie in (0, 10]",
+    ),
+    (
+        "shape_unknown.toml",
+        "tests/fixtures/config/shape_unknown.toml: waveform.shape: unknown variant `square`, expected `cardioid` or `window`",
+    ),
+    (
+        "window_amplitude_too_high.toml",
+        "tests/fixtures/config/window_amplitude_too_high.toml: waveform.amplitude_v = 2100: must lie in (0, limits.max_v − limits.min_v = 2000] V for shape = \"window\"",
     ),
     (
         "hardware_no_calibration.toml",

@@ -1,6 +1,7 @@
 //! The tick path allocates nothing: a counting global allocator (counting only on the
 //! thread running the loop) shows the number of allocations of a run does not depend on its
-//! length — including ticks with snap-throughs, clamps and log records — so every
+//! length — including ticks with snap-throughs, clamps and log records, and servo runs with
+//! a noisy late sensor, a plant that folds, servo snaps, bands and `/servo/state` — so every
 //! allocation is set-up or tear-down.
 
 mod common;
@@ -15,7 +16,9 @@ use precess::log::{LogOptions, LogWriter};
 use precess::model::{ActuatorParams, ShellParams};
 use precess::runtime::OverrunPolicy;
 use precess::runtime::VirtualClock;
-use precess::runtime::control_loop::{LoopSettings, Progress, StopSignal, run_loop};
+use precess::runtime::control_loop::{
+    LoopOptions, LoopSettings, Progress, StopSignal, run_loop, run_servo_loop,
+};
 
 struct Counting;
 static ALLOCS: AtomicU64 = AtomicU64::new(0);
@@ -115,4 +118,78 @@ fn tick_path_allocates_nothing() {
             "{fidelity:?}: allocations grow with the run length ({short} vs {long})"
         );
     }
+}
+
+/// Allocations made by `run_servo_loop` for a servo run turning the axis for `turns`
+/// half-turns: cardioid at 1500 V on a plant (α = 1.10) whose branch folds twice per
+/// half-turn, a camera-like sensor, full logging with `/servo/state`.
+fn servo_allocations_for(turns: f64) -> (u64, u64) {
+    let text = format!(
+        "include = \"paper.toml\"\n[waveform]\namplitude_v = 1500.0\nrate_rad_per_s = 1.0\n\
+         ramp_in_s = 0.5\nramp_out_s = 0.5\n[servo]\nreference = \"rate\"\nrate_rad_per_s = \"pi/3\"\n\
+         turns = {turns}\nsensor_latency_ms = 33.0\n[sensor]\nrate_hz = 30.0\nlatency_ms = 33.0\n\
+         noise_rad = 0.0035\n[plant]\nalpha = 1.10\n"
+    );
+    let cfg = precess::config::Config::from_str_with_name(
+        &text,
+        "<embedded>/alloc.toml",
+        &precess::config::EmbeddedResolver,
+    )
+    .unwrap();
+    let mut servo = precess::control::Servo::new(&cfg).unwrap();
+    let mut actuator = cfg.actuator().unwrap();
+    let mut backend = precess::backend::factory::open_backend(
+        &cfg,
+        &precess::backend::factory::HardwareOptions::default(),
+    )
+    .unwrap();
+    let dir = common::scratch(&format!("alloc-servo-{turns}"));
+    let options = LogOptions {
+        servo: true,
+        ..LogOptions::default()
+    };
+    let (writer, sender) = LogWriter::create(&dir.join("run.mcap"), options).unwrap();
+    let settings = LoopSettings::from_config(
+        &cfg,
+        &LoopOptions {
+            duration_s: None,
+            virtual_time: false,
+            scene: false,
+        },
+    );
+    let (stop, progress) = (StopSignal::new(), Progress::new());
+    let mut clock = VirtualClock::new();
+    ALLOCS.store(0, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
+    let report = run_servo_loop(
+        &mut clock,
+        backend.as_mut(),
+        &mut actuator,
+        &mut servo,
+        Some(&sender),
+        &settings,
+        &stop,
+        &progress,
+    );
+    COUNTING.with(|c| c.set(false));
+    let n = ALLOCS.load(Ordering::SeqCst);
+    let report = report.unwrap();
+    writer.finish().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    (n, report.servo.map_or(0, |s| s.snaps))
+}
+
+#[test]
+fn servo_tick_path_allocates_nothing() {
+    let (short, _) = servo_allocations_for(0.5);
+    let (long, snaps) = servo_allocations_for(4.0);
+    assert!(
+        snaps >= 4,
+        "the long run must snap across the plant's folds ({snaps})"
+    );
+    // The report's band lists are built after the loop, outside the count.
+    assert_eq!(
+        short, long,
+        "allocations grow with the servo run's length ({short} vs {long})"
+    );
 }

@@ -27,6 +27,12 @@
 //! since the last update (so the rate of learning per distance does not depend on the
 //! sensor's rate). Holding still, s is inert.
 //!
+//! **A dynamic shell** (`[model] fidelity = "dynamic"`): a lightly damped shell rings at ω_n
+//! with a resonance peak Q = 1/(2ζ); the integral loop's gain at ω_n, about Q/(T_i ω_n),
+//! can exceed 1. The innovation then goes through a critically damped low-pass at
+//! ω_f = ω_n,min/3 before it is integrated (`|H(jω_n)| ≈ 1/10`), which keeps the loop's gain
+//! at the resonance below 1 for ζ down to ≈ 0.02.
+//!
 //! **Anti-windup**: δ̂ estimates the mismatch of the plant with the model driven by the
 //! phase that was *applied*, so a held or rate-limited phase cannot wind it up; it is also
 //! clamped to ±`max_correction_rad` and integrates only at full amplitude, with feedback
@@ -34,17 +40,22 @@
 //!
 //! **Measurements**: φ is measured mod π; each sample is unwrapped to the copy nearest the
 //! prediction `φ_model(τ − L) + δ̂`. A sample further than the gate from its prediction is
-//! an outlier and rejected — unless the next one confirms it (within the gate of it), or
-//! three in a row are out: then the shell really jumped. A jump is a **snap-through**
-//! seen from the measurements: δ̂ is re-anchored to it, and the angles it jumped over are an
-//! unreachable band of the plant (learned, kept, reported).
+//! an outlier and rejected — unless it persists for 50 ms (and at least two samples), the
+//! samples agreeing within the gate, or three in a row are out: then the shell really is
+//! elsewhere. A jump of at least three gates is a **snap-through** seen from the
+//! measurements: δ̂ is re-anchored to it and the angles it jumped over are an unreachable
+//! band of the plant (learned, kept, reported). A smaller one is a drift past the gate: it
+//! is integrated as usual.
 
 use std::f64::consts::PI;
 
 use super::feedforward::{Band, MAX_BANDS};
 
-/// Rejections in a row after which a jump is accepted.
+/// Rejections in a row after which a jump is accepted (if it lasted [`CONFIRM_S`]).
 pub const CONFIRM_AFTER_REJECTS: u32 = 3;
+/// An out-of-gate measurement must persist this long to be a jump, s (a ringing shell or a
+/// fast sensor's consecutive samples are no confirmation).
+pub const CONFIRM_S: f64 = 0.05;
 /// Step size μ of the slope's normalised LMS.
 pub const SLOPE_STEP: f64 = 0.5;
 /// Regulariser h₀ of the slope's normalised LMS, rad of axis.
@@ -66,7 +77,12 @@ pub enum SampleOutcome {
         /// Axis after it, rad.
         after: f64,
     },
+    /// A confirmed jump smaller than a snap: δ̂ re-anchored, no band.
+    Resync,
 }
+
+/// A confirmed jump is a snap when it spans at least this many gates.
+pub const SNAP_GATES: f64 = 3.0;
 
 /// Settings of the observer.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,6 +93,9 @@ pub struct ObserverSettings {
     pub max_correction_rad: f64,
     /// Outlier gate, rad.
     pub gate_rad: f64,
+    /// Added to the gate: the deviation a dynamic shell may have from its quasi-static
+    /// equilibrium while it moves (0 for a quasi-static model), rad.
+    pub dynamic_allowance_rad: f64,
 }
 
 /// The mismatch observer with its unwrapping, outlier rejection and snap detection.
@@ -92,9 +111,12 @@ pub struct Observer {
     last_model: Option<f64>,
     /// (model axis, measured mismatch) of the sample the slope was last updated at.
     slope_ref: Option<(f64, f64)>,
+    /// Low-pass of the innovation (dynamic shells): ω_f, output, its rate.
+    lowpass: Option<(f64, f64, f64)>,
     last_accepted: Option<f64>,
     last_sample_tick: Option<u64>,
-    pending: Option<f64>,
+    /// First out-of-gate measurement and how long it has persisted, s.
+    pending: Option<(f64, f64)>,
     rejects: u32,
     bands: [Option<Band>; MAX_BANDS],
     band_count: usize,
@@ -119,6 +141,7 @@ impl Observer {
             anchor: 0.0,
             last_model: None,
             slope_ref: None,
+            lowpass: None,
             last_accepted: None,
             last_sample_tick: None,
             pending: None,
@@ -127,6 +150,36 @@ impl Observer {
             band_count: 0,
             snaps: 0,
             outliers: 0,
+        }
+    }
+
+    /// Filters the innovation through a critically damped low-pass at `omega_f_rad_per_s`
+    /// before integrating it (for a dynamic, resonant shell).
+    pub fn with_lowpass(mut self, omega_f_rad_per_s: f64) -> Self {
+        if omega_f_rad_per_s.is_finite() && omega_f_rad_per_s > 0.0 {
+            self.lowpass = Some((omega_f_rad_per_s, 0.0, 0.0));
+        }
+        self
+    }
+
+    /// One step of the innovation's low-pass over `gap_s` (identity without one).
+    fn filtered(&mut self, nu: f64, gap_s: f64) -> f64 {
+        let Some((w, mut y, mut yd)) = self.lowpass else {
+            return nu;
+        };
+        let n = ((w * gap_s / 0.2).ceil() as usize).clamp(1, 1000);
+        let h = gap_s / n as f64;
+        for _ in 0..n {
+            yd += h * (w * w * (nu - y) - 2.0 * w * yd);
+            y += h * yd;
+        }
+        self.lowpass = Some((w, y, yd));
+        y
+    }
+
+    fn reset_lowpass(&mut self) {
+        if let Some((w, _, _)) = self.lowpass {
+            self.lowpass = Some((w, 0.0, 0.0));
         }
     }
 
@@ -191,6 +244,7 @@ impl Observer {
             self.rejects = 0;
             self.last_model = None;
             self.slope_ref = None;
+            self.reset_lowpass();
         }
     }
 
@@ -204,6 +258,7 @@ impl Observer {
         model_phi: f64,
         integrate: bool,
         gain: f64,
+        gap_s: f64,
     ) -> SampleOutcome {
         self.last_sample_tick = Some(tick);
         let guess = model_phi + self.delta_at(model_phi + self.delta);
@@ -216,56 +271,89 @@ impl Observer {
         // predicted less well); a snap is a jump the command does not explain.
         let commanded = self.last_model.map(|l| model_phi - l);
         self.last_model = Some(model_phi);
-        let gate = self.settings.gate_rad + commanded.map_or(0.0, f64::abs);
+        let gate = self.settings.gate_rad
+            + self.settings.dynamic_allowance_rad
+            + commanded.map_or(0.0, f64::abs);
         let innovation = phi - (model_phi + self.delta_at(phi));
         if innovation.abs() <= gate {
-            self.pending = None;
-            self.rejects = 0;
-            let delta_meas = phi - model_phi;
-            self.last_accepted = Some(phi);
-            if integrate {
-                let nu = innovation.clamp(-1.0, 1.0);
-                let m = self.settings.max_correction_rad;
-                self.delta = (self.delta + gain * nu).clamp(-m, m);
-                let h0 = SLOPE_MOTION_RAD;
-                let (ref_model, ref_delta) = *self.slope_ref.get_or_insert((model_phi, delta_meas));
-                let d_model = model_phi - ref_model;
-                if d_model.abs() >= h0 {
-                    self.slope_ref = Some((model_phi, delta_meas));
-                    let e = (delta_meas - ref_delta) - self.ratio * d_model;
-                    // r within the range that gives |s| ≤ MAX_SLOPE.
-                    let r_max = MAX_SLOPE / (1.0 - MAX_SLOPE);
-                    let r_min = -MAX_SLOPE / (1.0 + MAX_SLOPE);
-                    self.ratio = (self.ratio
-                        + SLOPE_STEP * e * d_model / (d_model * d_model + h0 * h0))
-                        .clamp(r_min, r_max);
-                    self.slope = self.ratio / (1.0 + self.ratio);
-                }
-            }
+            self.accept(phi, model_phi, innovation, integrate, gain, gap_s);
             return SampleOutcome::Accepted;
         }
-        let confirmed = self.pending.is_some_and(|p| (phi - p).abs() <= gate)
-            || self.rejects + 1 >= CONFIRM_AFTER_REJECTS;
+        // Out of the gate: an outlier until it persists for CONFIRM_S (and two samples)
+        // with consistent measurements, or for CONFIRM_AFTER_REJECTS samples.
+        let (first_phi, waited_s) = match self.pending {
+            Some((p, w)) if (phi - p).abs() <= gate => (p, w + gap_s),
+            _ => (phi, 0.0),
+        };
+        self.rejects = if self.pending.is_some() {
+            self.rejects + 1
+        } else {
+            1
+        };
+        let confirmed = waited_s >= CONFIRM_S
+            && (self.rejects >= 2 && (phi - first_phi).abs() <= gate
+                || self.rejects >= CONFIRM_AFTER_REJECTS);
         if !confirmed {
-            self.pending = Some(phi);
-            self.rejects += 1;
+            self.pending = Some((first_phi, waited_s));
             self.outliers += 1;
             return SampleOutcome::Outlier;
         }
-        // A jump: the shell is elsewhere for good.
-        let before = self.last_accepted.unwrap_or(guess);
         self.pending = None;
         self.rejects = 0;
+        let before = self.last_accepted.unwrap_or(guess);
+        if (phi - before).abs() < SNAP_GATES * self.settings.gate_rad {
+            // Not a snap: the shell drifted past the gate; integrate it as usual.
+            self.accept(phi, model_phi, innovation, integrate, gain, gap_s);
+            return SampleOutcome::Resync;
+        }
+        // A snap: the shell is elsewhere for good; the level is re-anchored there.
         self.last_accepted = Some(phi);
         let m = self.settings.max_correction_rad;
         self.delta = (phi - model_phi).clamp(-m, m);
         self.slope = 0.0;
         self.ratio = 0.0;
+        self.reset_lowpass();
         self.anchor = phi;
         self.slope_ref = None;
         self.snaps += 1;
         self.learn_band(before, phi);
         SampleOutcome::Snap { before, after: phi }
+    }
+
+    /// An accepted sample: the level integrates the (filtered) innovation, the slope learns
+    /// from the commanded motion since its last update.
+    fn accept(
+        &mut self,
+        phi: f64,
+        model_phi: f64,
+        innovation: f64,
+        integrate: bool,
+        gain: f64,
+        gap_s: f64,
+    ) {
+        self.pending = None;
+        self.rejects = 0;
+        self.last_accepted = Some(phi);
+        if !integrate {
+            return;
+        }
+        let delta_meas = phi - model_phi;
+        let nu = self.filtered(innovation.clamp(-1.0, 1.0), gap_s);
+        let m = self.settings.max_correction_rad;
+        self.delta = (self.delta + gain * nu).clamp(-m, m);
+        let h0 = SLOPE_MOTION_RAD;
+        let (ref_model, ref_delta) = *self.slope_ref.get_or_insert((model_phi, delta_meas));
+        let d_model = model_phi - ref_model;
+        if d_model.abs() >= h0 {
+            self.slope_ref = Some((model_phi, delta_meas));
+            let e = (delta_meas - ref_delta) - self.ratio * d_model;
+            // r within the range that gives |s| ≤ MAX_SLOPE.
+            let r_max = MAX_SLOPE / (1.0 - MAX_SLOPE);
+            let r_min = -MAX_SLOPE / (1.0 + MAX_SLOPE);
+            self.ratio = (self.ratio + SLOPE_STEP * e * d_model / (d_model * d_model + h0 * h0))
+                .clamp(r_min, r_max);
+            self.slope = (self.ratio / (1.0 + self.ratio)).clamp(-MAX_SLOPE, MAX_SLOPE);
+        }
     }
 
     fn learn_band(&mut self, a: f64, b: f64) {
@@ -302,6 +390,7 @@ mod tests {
             integral_time_s: 0.1,
             max_correction_rad: 0.35,
             gate_rad: 0.06,
+            dynamic_allowance_rad: 0.0,
         })
     }
 
@@ -326,7 +415,7 @@ mod tests {
         let k = 0.2;
         // The plant is the model shifted by 0.05 rad; the servo commands 1 − δ̂.
         for n in 0..60u64 {
-            let out = o.sample(n, 1.05 - o.delta(), 1.0 - o.delta(), true, k);
+            let out = o.sample(n, 1.05 - o.delta(), 1.0 - o.delta(), true, k, 0.033);
             assert_eq!(out, SampleOutcome::Accepted);
             let expect = 0.05 * (1.0 - (1.0f64 - k).powi(n as i32 + 1));
             assert!((o.delta() - expect).abs() < 1e-12);
@@ -336,22 +425,68 @@ mod tests {
     #[test]
     fn an_isolated_outlier_is_rejected_and_a_jump_is_confirmed() {
         let mut o = obs();
-        assert_eq!(o.sample(0, 0.5, 0.5, true, 0.2), SampleOutcome::Accepted);
-        assert_eq!(o.sample(1, 0.9, 0.5, true, 0.2), SampleOutcome::Outlier);
-        assert_eq!(o.sample(2, 0.5, 0.5, true, 0.2), SampleOutcome::Accepted);
+        assert_eq!(
+            o.sample(0, 0.5, 0.5, true, 0.2, 0.033),
+            SampleOutcome::Accepted
+        );
+        assert_eq!(
+            o.sample(1, 0.9, 0.5, true, 0.2, 0.033),
+            SampleOutcome::Outlier
+        );
+        assert_eq!(
+            o.sample(2, 0.5, 0.5, true, 0.2, 0.033),
+            SampleOutcome::Accepted
+        );
         assert_eq!(o.delta(), 0.0);
-        assert_eq!(o.sample(3, 0.8, 0.5, true, 0.2), SampleOutcome::Outlier);
-        match o.sample(4, 0.81, 0.5, true, 0.2) {
+        // A drift of 0.16 rad (< 3 gates) that persists 66 ms: integrated, no band.
+        assert_eq!(
+            o.sample(3, 0.65, 0.5, true, 0.2, 0.033),
+            SampleOutcome::Outlier
+        );
+        assert_eq!(
+            o.sample(4, 0.66, 0.5, true, 0.2, 0.033),
+            SampleOutcome::Outlier
+        );
+        assert_eq!(
+            o.sample(5, 0.66, 0.5, true, 0.2, 0.033),
+            SampleOutcome::Resync
+        );
+        assert!((o.delta() - 0.2 * 0.16).abs() < 1e-12, "{}", o.delta());
+        assert_eq!(o.bands().count(), 0, "a small jump is no snap");
+        // A jump of 0.6 rad (from 0.66) that persists: a snap, the level re-anchored, a band.
+        let d = o.delta();
+        assert_eq!(
+            o.sample(6, 1.26, 0.5, true, 0.2, 0.033),
+            SampleOutcome::Outlier
+        );
+        assert_eq!(
+            o.sample(7, 1.26, 0.5, true, 0.2, 0.033),
+            SampleOutcome::Outlier
+        );
+        assert!(o.delta() == d, "outliers do not integrate");
+        match o.sample(8, 1.26, 0.5, true, 0.2, 0.033) {
             SampleOutcome::Snap { before, after } => {
-                assert_eq!(before, 0.5);
-                assert!((after - 0.81).abs() < 1e-12);
+                assert!((before - 0.66).abs() < 1e-12);
+                assert!((after - 1.26).abs() < 1e-12);
             }
             other => panic!("{other:?}"),
         }
-        assert!((o.delta() - 0.31).abs() < 1e-12);
+        assert!((o.delta() - 0.35).abs() < 1e-12, "clamped to the bound");
         let b: Vec<Band> = o.bands().collect();
         assert_eq!(b.len(), 1);
-        assert!(b[0].contains(0.6) && b[0].contains(0.6 + PI) && !b[0].contains(0.9));
+        assert!(b[0].contains(1.0) && b[0].contains(1.0 + PI) && !b[0].contains(1.3));
+        // A fast sensor's consecutive samples are no confirmation: 40 ms of 1 ms samples.
+        let mut f = obs();
+        assert_eq!(
+            f.sample(0, 0.5, 0.5, true, 0.2, 0.001),
+            SampleOutcome::Accepted
+        );
+        for n in 1..40 {
+            assert_eq!(
+                f.sample(n, 0.9, 0.5, true, 0.2, 0.001),
+                SampleOutcome::Outlier
+            );
+        }
     }
 
     /// The slope of a mismatch that grows along the axis is learnt from a move, and δ̂ then
@@ -372,6 +507,7 @@ mod tests {
                 model,
                 true,
                 0.2,
+                0.033,
             );
         }
         assert!((o.slope() - 0.5).abs() < 0.05, "slope {}", o.slope());
@@ -392,7 +528,7 @@ mod tests {
         let mut phi = 0.0;
         for n in 0..100_000u64 {
             phi += 0.001;
-            o.sample(n, phi, 0.0, true, 0.5);
+            o.sample(n, phi, 0.0, true, 0.5, 0.033);
             assert!(o.delta().abs() <= 0.35);
         }
         assert_eq!(o.delta().abs(), 0.35);

@@ -180,6 +180,8 @@ pub struct Servo {
     integral_time_s: f64,
     band_margin_rad: f64,
     max_phase_step: f64,
+    /// The model is `dynamic` (`[model] fidelity`).
+    dynamic: bool,
     phase: f64,
     phi_start: f64,
     started: bool,
@@ -275,6 +277,7 @@ impl Servo {
         let envelope = cfg.envelope();
         let ms_ticks = |ms: f64| seconds_to_ticks(ms * 1e-3, rate_hz).max(1);
         let phase = table.phase_of(phi_start).map_or(0.0, |(t, _)| t);
+        let dynamic = cfg.model.fidelity == crate::config::Fidelity::Dynamic;
         Ok(Self {
             folds,
             ff: match s.feedforward {
@@ -284,11 +287,23 @@ impl Servo {
             feedback: s.feedback,
             reference,
             shaper: Shaper::new(limits, dt_s, phi_start),
-            observer: Observer::new(ObserverSettings {
-                integral_time_s: s.integral_time_s,
-                max_correction_rad: s.max_correction_rad,
-                gate_rad: s.outlier_gate_rad,
-            }),
+            observer: {
+                let o = Observer::new(ObserverSettings {
+                    integral_time_s: s.integral_time_s,
+                    max_correction_rad: s.max_correction_rad,
+                    gate_rad: s.outlier_gate_rad,
+                    dynamic_allowance_rad: if dynamic {
+                        2.0 * s.quasi_static_tolerance_rad
+                    } else {
+                        0.0
+                    },
+                });
+                if dynamic {
+                    o.with_lowpass(table.omega_n_min() / 3.0)
+                } else {
+                    o
+                }
+            },
             dt_s,
             plateau_start: envelope.ramp_in_ticks(),
             plateau_end: envelope.stop_tick(),
@@ -298,6 +313,7 @@ impl Servo {
             abort_ticks: ms_ticks(s.feedback_abort_ms),
             integral_time_s: s.integral_time_s,
             band_margin_rad: s.band_margin_rad,
+            dynamic,
             max_phase_step: SLEW_MARGIN * max_rate * dt_s,
             phase,
             phi_start,
@@ -406,15 +422,17 @@ impl Servo {
 
     /// The reference with known bands replaced by their edge on the shell's side, and held
     /// on the landing side of a snap until the reference crosses the band too (or turns back
-    /// by more than the band's width: a commanded crossing back).
+    /// by more than half the band's width: a commanded crossing back).
     fn effective(&mut self, phi: f64, rate: f64) -> (f64, f64, bool) {
         if let Some((band, side)) = self.latch {
             let b = band.near(phi);
-            let width = b.hi_rad - b.lo_rad;
+            // A reference that turns back by half the band's width is a commanded crossing
+            // back; nearer, it only grazed the fold.
+            let back = 0.5 * (b.hi_rad - b.lo_rad);
             let m = self.band_margin_rad;
             match side {
-                Side::Above if phi >= b.hi_rad || phi < b.lo_rad - width => self.latch = None,
-                Side::Below if phi <= b.lo_rad || phi > b.hi_rad + width => self.latch = None,
+                Side::Above if phi >= b.hi_rad || phi < b.lo_rad - back => self.latch = None,
+                Side::Below if phi <= b.lo_rad || phi > b.hi_rad + back => self.latch = None,
                 Side::Above => return (b.hi_rad + m, 0.0, true),
                 Side::Below => return (b.lo_rad - m, 0.0, true),
             }
@@ -632,12 +650,18 @@ impl Servo {
             self.observer.follow(tick, m.phi_rad);
             return;
         }
-        let integrate = self.crossing_side.is_none();
+        // A dynamic shell lags its quasi-static equilibrium while the wanted axis
+        // accelerates: that lag is no mismatch, so the level waits (the slope holds it).
+        let accelerating = self.dynamic
+            && self.shaper.acceleration().abs()
+                > 0.05 * self.shaper.limits().acceleration_rad_per_s2;
+        let integrate = self.crossing_side.is_none() && !accelerating;
+        let gap_s = gap as f64 * self.dt_s;
         let outcome = self
             .observer
-            .sample(tick, m.phi_rad, model_phi, integrate, gain);
+            .sample(tick, m.phi_rad, model_phi, integrate, gain, gap_s);
         match outcome {
-            SampleOutcome::Accepted => {}
+            SampleOutcome::Accepted | SampleOutcome::Resync => {}
             SampleOutcome::Outlier => self.last.outlier = true,
             SampleOutcome::Snap { before, after } => {
                 self.last.snap = true;

@@ -59,6 +59,7 @@ pub struct Shaper {
     dt_s: f64,
     phi: f64,
     v: f64,
+    accel: f64,
     limited: bool,
 }
 
@@ -70,6 +71,7 @@ impl Shaper {
             dt_s,
             phi,
             v: 0.0,
+            accel: 0.0,
             limited: false,
         }
     }
@@ -94,10 +96,16 @@ impl Shaper {
         self.limited
     }
 
+    /// The shaped axis's acceleration in the last step, rad/s².
+    pub fn acceleration(&self) -> f64 {
+        self.accel
+    }
+
     /// Jumps to `phi` at rest (after a snap, the shell is where it landed).
     pub fn reset(&mut self, phi: f64) {
         self.phi = phi;
         self.v = 0.0;
+        self.accel = 0.0;
     }
 
     /// One step towards `target` moving at `target_rate` (rad/s); returns the shaped axis.
@@ -119,6 +127,7 @@ impl Shaper {
         self.limited = (want - self.v).abs() > amax * dt + 1e-12
             || (target_rate + e.signum() * brake).abs() > vmax;
         self.v += dv;
+        self.accel = dv / dt;
         self.phi += self.v * dt;
         self.phi
     }

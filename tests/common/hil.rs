@@ -65,8 +65,14 @@ pub struct HilSim {
 impl HilSim {
     /// Starts `hil-sim --pty --protocol P [--log LOG] CONFIG`.
     pub fn start(protocol: &str, config: &str, log: Option<&Path>) -> Self {
+        Self::start_with(protocol, config, log, &[])
+    }
+
+    /// [`start`](Self::start) with more options (`--feedback-hz 100`, ...).
+    pub fn start_with(protocol: &str, config: &str, log: Option<&Path>, extra: &[&str]) -> Self {
         let mut cmd = Command::new(hil_sim_bin());
         cmd.args(["--pty", "--protocol", protocol]);
+        cmd.args(extra);
         if let Some(l) = log {
             cmd.arg("--log").arg(l);
         }
