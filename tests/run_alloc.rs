@@ -47,6 +47,9 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// The count is one global: the tests take turns.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Allocations made by `run_loop` for a run of `plateau_s` seconds at 1 kHz, with the
 /// amplitude between V̄* and V̄** (snaps) and limits that clamp channel peaks.
 fn allocations_for(plateau_s: f64, fidelity: SimFidelity) -> (u64, u64) {
@@ -104,6 +107,7 @@ fn allocations_for(plateau_s: f64, fidelity: SimFidelity) -> (u64, u64) {
 
 #[test]
 fn tick_path_allocates_nothing() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     for fidelity in [
         SimFidelity::QuasiStatic,
         SimFidelity::Dynamic {
@@ -181,6 +185,7 @@ fn servo_allocations_for(turns: f64) -> (u64, u64) {
 
 #[test]
 fn servo_tick_path_allocates_nothing() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let (short, _) = servo_allocations_for(0.5);
     let (long, snaps) = servo_allocations_for(4.0);
     assert!(

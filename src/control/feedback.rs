@@ -84,6 +84,16 @@ pub enum SampleOutcome {
 /// A confirmed jump is a snap when it spans at least this many gates.
 pub const SNAP_GATES: f64 = 3.0;
 
+/// A run of out-of-gate samples (a possible jump).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PendingRun {
+    /// The sample after the run's largest step (from the last accepted one on).
+    landing: f64,
+    largest_step: f64,
+    last: f64,
+    waited_s: f64,
+}
+
 /// Settings of the observer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObserverSettings {
@@ -116,7 +126,7 @@ pub struct Observer {
     last_accepted: Option<f64>,
     last_sample_tick: Option<u64>,
     /// First out-of-gate measurement and how long it has persisted, s.
-    pending: Option<(f64, f64)>,
+    pending: Option<PendingRun>,
     rejects: u32,
     bands: [Option<Band>; MAX_BANDS],
     band_count: usize,
@@ -281,20 +291,37 @@ impl Observer {
         }
         // Out of the gate: an outlier until it persists for CONFIRM_S (and two samples)
         // with consistent measurements, or for CONFIRM_AFTER_REJECTS samples.
-        let (first_phi, waited_s) = match self.pending {
-            Some((p, w)) if (phi - p).abs() <= gate => (p, w + gap_s),
-            _ => (phi, 0.0),
-        };
+        // The run of rejections: the sample after its largest step (where a snap landed),
+        // the last one (each must agree with the one before within the gate), its duration.
+        let prev = self
+            .pending
+            .map_or(self.last_accepted.unwrap_or(guess), |p| p.last);
+        let step = (phi - prev).abs();
+        let mut run = self.pending.unwrap_or(PendingRun {
+            landing: phi,
+            largest_step: step,
+            last: phi,
+            waited_s: 0.0,
+        });
+        let consistent = self.pending.is_some() && step <= gate;
+        if self.pending.is_some() {
+            run.waited_s += gap_s;
+            if step > run.largest_step {
+                run.largest_step = step;
+                run.landing = phi;
+            }
+        }
+        run.last = phi;
+        let landing = run.landing;
         self.rejects = if self.pending.is_some() {
             self.rejects + 1
         } else {
             1
         };
-        let confirmed = waited_s >= CONFIRM_S
-            && (self.rejects >= 2 && (phi - first_phi).abs() <= gate
-                || self.rejects >= CONFIRM_AFTER_REJECTS);
+        let confirmed = run.waited_s >= CONFIRM_S
+            && (self.rejects >= 2 && consistent || self.rejects >= CONFIRM_AFTER_REJECTS);
         if !confirmed {
-            self.pending = Some((first_phi, waited_s));
+            self.pending = Some(run);
             self.outliers += 1;
             return SampleOutcome::Outlier;
         }
@@ -316,7 +343,9 @@ impl Observer {
         self.anchor = phi;
         self.slope_ref = None;
         self.snaps += 1;
-        self.learn_band(before, phi);
+        // The band is what the jump went over: to where it landed, not to where the shell
+        // has got by the time the jump is confirmed.
+        self.learn_band(before, landing);
         SampleOutcome::Snap { before, after: phi }
     }
 
