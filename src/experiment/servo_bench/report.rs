@@ -35,8 +35,11 @@ pub struct PlantBranch {
     pub shape: ShapeKind,
     /// Working amplitude, V.
     pub amplitude_v: f64,
-    /// V̄*, V̄** of this plant for this shape.
+    /// V̄*, V̄** of this plant for this shape (up to the shape's largest amplitude).
     pub thresholds: ShapeThresholds,
+    /// The cardioid's V̄** by root count without the amplifier's cap (what the plant would
+    /// need), volts.
+    pub v_double_star_uncapped: Option<f64>,
     /// Unreachable bands of the plant's branch at the working amplitude (lo, hi), rad
     /// (repeated every π); empty: continuous.
     pub bands_rad: Vec<(f64, f64)>,
@@ -127,10 +130,20 @@ fn plants_side(base: &Config) -> Result<Vec<PlantBranch>, BenchError> {
             };
             let law = Law::new(&shell, &act, law_shape, amplitude_v);
             let table = InverseTable::build(&law, 0.0, 0.0);
+            let uncapped = (shape == ShapeKind::Cardioid).then(|| {
+                let act_c = crate::model::threshold::CardioidActuation::new(&shell, &act);
+                let opts = crate::model::threshold::ThresholdOptions {
+                    tolerance_v: 0.1,
+                    ..Default::default()
+                };
+                let lin = crate::model::threshold::v_double_star_linear(&shell, &act);
+                crate::model::threshold::v_double_star(&act_c, &opts, lin.max(100.0))
+            });
             Ok(PlantBranch {
                 plant,
                 shape,
                 amplitude_v,
+                v_double_star_uncapped: uncapped.flatten(),
                 thresholds: shape_thresholds(&shell, &act, law_shape, limits, 0.1, 4096),
                 bands_rad: table.bands().map(|b| (b.lo_rad, b.hi_rad)).collect(),
             })
@@ -454,7 +467,7 @@ pub fn write_report(
     }
     let _ = writeln!(
         w,
-        "\n## Plants: thresholds and branch at the working amplitude\n\n| shape | plant | V̄ (V) | V̄* | V̄** | unreachable bands at V̄ (rad, every π) |\n|---|---|---|---|---|---|"
+        "\n## Plants: thresholds and branch at the working amplitude\n\n| shape | plant | V̄ (V) | V̄* | V̄** (uncapped) | unreachable bands at V̄ (rad, every π) |\n|---|---|---|---|---|---|"
     );
     for p in &plants {
         let bands = if p.bands_rad.is_empty() {
@@ -479,7 +492,10 @@ pub fn write_report(
             p.plant.label(),
             p.amplitude_v,
             fmt(p.thresholds.v_star, 1),
-            fmt(p.thresholds.v_double_star, 1),
+            match p.v_double_star_uncapped {
+                Some(u) => format!("{} ({u:.1})", fmt(p.thresholds.v_double_star, 1)),
+                None => fmt(p.thresholds.v_double_star, 1),
+            },
             bands
         );
     }
