@@ -691,7 +691,7 @@ fn servo_state(i: u64) -> precess::log::ServoState {
         integrator_rad: -0.02,
         amplitude_v: 2000.0,
         feedback: true,
-        new_sample: i % 33 == 0,
+        new_sample: i.is_multiple_of(33),
         feedback_lost: false,
         rate_limited: i < 10,
         band_hold: i % 50 == 7,
