@@ -2,8 +2,13 @@
 //! wire (SPEC §6, §9).
 //!
 //! ```text
-//! hil-sim --pty | --serial PATH | --can IFACE [--protocol serial|slcan] [--log FILE] CONFIG
+//! hil-sim --pty | --serial PATH | --can IFACE [--protocol serial|slcan] [--log FILE]
+//!         [--feedback-hz HZ] [--feedback-latency-ms MS] [--feedback-noise-rad RAD]
+//!         [--feedback-seed N] [--feedback-stop-after-s S] [--lag-ms MS] CONFIG
 //! ```
+//!
+//! The shell is CONFIG's `[shell]`/`[actuators]` with its `[plant]` overrides; the feedback
+//! is sampled, delayed and noisy like a camera rig's (`precess::backend::sensor`).
 //!
 //! One thread, one `poll` loop ([`session`]): read the wire (≤ 1 ms, through the
 //! controller's own transports, [`port`]), answer at once with the shared state machines
