@@ -496,7 +496,6 @@ fn tracker_follows_general_d() {
 /// brute-force reference nearest the tracked axis, for both fidelities.
 #[test]
 fn sim_backend_uses_the_general_d_from_the_config() {
-    use precess::backend::Telemetry;
     use precess::backend::factory::{HardwareOptions, open_backend};
     use precess::config::{Config, FsResolver};
     use precess::model::piezo::cardioid_volts;
@@ -529,7 +528,7 @@ fn sim_backend_uses_the_general_d_from_the_config() {
             b.write_volts(tick, cardioid_volts(1200.0, 1.0)).unwrap();
             tick += 1;
         }
-        let Telemetry::Simulated(s) = b.telemetry() else {
+        let Some(s) = b.telemetry().simulated else {
             panic!("sim telemetry");
         };
         let kmax = s.kbar_voigt.iter().fold(0.0f64, |a, b| a.max(b.abs()));

@@ -36,16 +36,18 @@ fn bad(msg: String) -> FactoryError {
 /// before any device is touched; [`open`](Self::open) then does the I/O.
 #[derive(Debug, Clone)]
 pub enum BackendPlan {
-    /// The in-process simulated shell.
+    /// The in-process simulated shell: `[shell]`/`[actuators]` with the `[plant]` overrides.
     Sim {
-        /// Shell parameters.
+        /// Shell parameters (of the plant).
         shell: crate::model::ShellParams,
-        /// Actuator parameters.
+        /// Actuator parameters (of the plant).
         actuators: crate::model::ActuatorParams,
-        /// Fidelity.
+        /// Fidelity (of the plant).
         fidelity: super::sim::SimFidelity,
         /// Tick rate, Hz.
         tick_rate_hz: f64,
+        /// What the controller measures of it (`[sensor]`, or the servo's default).
+        sensor: Option<crate::config::SensorSpec>,
     },
     /// The serial D/A bridge.
     Serial(SerialSettings),
@@ -79,10 +81,13 @@ pub fn plan_backend(cfg: &Config, opts: &HardwareOptions) -> Result<BackendPlan,
     let node = |key: &str, id: u8| NodeId::new(id).map_err(|e| bad(format!("{key} = {id}: {e}")));
     Ok(match b.kind {
         BackendKind::Sim => BackendPlan::Sim {
-            shell: cfg.shell_params().map_err(|e| bad(e.to_string()))?,
-            actuators: cfg.actuator_params().map_err(|e| bad(e.to_string()))?,
-            fidelity: cfg.sim_fidelity(),
+            shell: cfg.plant_shell_params().map_err(|e| bad(e.to_string()))?,
+            actuators: cfg
+                .plant_actuator_params()
+                .map_err(|e| bad(e.to_string()))?,
+            fidelity: cfg.plant_fidelity(),
             tick_rate_hz: cfg.tick_rate_hz(),
+            sensor: cfg.sensor_spec(),
         },
         BackendKind::Serial => {
             let s = b.serial.clone().unwrap_or_default();
@@ -161,13 +166,15 @@ impl BackendPlan {
                 actuators,
                 fidelity,
                 tick_rate_hz,
-            } => Box::new(SimBackend::new(
-                shell,
-                &actuators,
-                fidelity,
-                tick_rate_hz,
-                0.0,
-            )),
+                sensor,
+            } => {
+                let mut sim = SimBackend::new(shell, &actuators, fidelity, tick_rate_hz, 0.0);
+                if let Some(spec) = sensor {
+                    let axis = crate::control::AxisMap::of_shell(&shell);
+                    sim = sim.with_sensor(super::sensor::SimSensor::new(spec, axis));
+                }
+                Box::new(sim)
+            }
             BackendPlan::Serial(s) => Box::new(serial::open(&s)?),
             BackendPlan::Slcan(s) => Box::new(slcan::open(&s)?),
             BackendPlan::Can(s) => Box::new(can::open(&s)?),

@@ -9,13 +9,14 @@ use std::sync::{Arc, Mutex};
 
 use precess::backend::{BackendPlan, EmergencyStop, FactoryError, HardwareOptions, plan_backend};
 use precess::config::{BackendKind, Config};
+use precess::control::Servo;
 use precess::log::messages::EventKind;
 use precess::log::{
     EventDetail, FaultReason, LogError, LogOptions, LogSender, LogStats, LogWriter,
     McapTracingLayer, Record,
 };
 use precess::runtime::control_loop::{
-    LoopExit, LoopOptions, LoopReport, LoopSettings, Progress, StopSignal, run_loop,
+    LoopExit, LoopOptions, LoopReport, LoopSettings, Progress, StopSignal, run_loop, run_servo_loop,
 };
 use precess::runtime::signals::Watchdog;
 use precess::runtime::{Clock, MonotonicClock, RealtimeOptions, VirtualClock};
@@ -84,6 +85,8 @@ struct Prepared {
     config_name: String,
     actuator: precess::actuation::Actuator,
     backend: BackendPlan,
+    /// The servo, with `[servo]`.
+    servo: Option<Servo>,
     /// `None` with `--no-log`: no file at all.
     log_path: Option<PathBuf>,
 }
@@ -116,6 +119,12 @@ fn prepare(a: &RunArgs) -> Result<Prepared, CliError> {
     let actuator = cfg
         .actuator()
         .map_err(|e| CliError::bad_input(e.to_string()))?;
+    // The servo (with [servo]): its model, limits and reference check come before any
+    // file or device is opened, so a refused reference outputs nothing.
+    let servo = match &cfg.servo {
+        Some(_) => Some(servo_of(&cfg, &config_name)?),
+        None => None,
+    };
     let opts = HardwareOptions {
         port: a.port.clone(),
         arm: a.arm,
@@ -142,6 +151,7 @@ fn prepare(a: &RunArgs) -> Result<Prepared, CliError> {
         config_name,
         actuator,
         backend,
+        servo,
         log_path,
     })
 }
@@ -185,6 +195,7 @@ fn open_log(p: &Prepared) -> Result<Option<(LogWriter, LogSender, PathBuf)>, Cli
         .map_err(|e| CliError::failure(e.to_string()))?;
     let mut options = LogOptions::default().with_config(toml, json);
     options.scene = p.cfg.log.scene_hz > 0.0;
+    options.servo = p.servo.is_some();
     let (writer, sender) = LogWriter::create(path, options).map_err(|e| match e {
         LogError::Create { .. } | LogError::Locked { .. } => CliError::bad_input(e.to_string()),
         other => CliError::failure(other.to_string()),
@@ -211,6 +222,7 @@ pub fn run(a: RunArgs) -> CliResult {
         config_name,
         mut actuator,
         backend,
+        mut servo,
         ..
     } = prepared;
     let sender = log.as_ref().map(|(_, s, _)| s.clone());
@@ -304,15 +316,27 @@ pub fn run(a: RunArgs) -> CliResult {
         }
         &mut real_clock
     };
-    let result = run_loop(
-        clock,
-        backend.as_mut(),
-        &mut actuator,
-        sender.as_ref(),
-        &settings,
-        &stop,
-        &progress,
-    );
+    let result = match servo.as_mut() {
+        Some(s) => run_servo_loop(
+            clock,
+            backend.as_mut(),
+            &mut actuator,
+            s,
+            sender.as_ref(),
+            &settings,
+            &stop,
+            &progress,
+        ),
+        None => run_loop(
+            clock,
+            backend.as_mut(),
+            &mut actuator,
+            sender.as_ref(),
+            &settings,
+            &stop,
+            &progress,
+        ),
+    };
     watchdog_armed.store(false, Ordering::Release);
     if !a.virtual_time {
         precess::runtime::release_cpu_dma_latency();
@@ -337,6 +361,12 @@ pub fn run(a: RunArgs) -> CliResult {
         stats.records_dropped,
         started.elapsed(),
     );
+    if let LoopExit::FeedbackLost { silent_ms } = &report.exit {
+        return Err(CliError::failure(format!(
+            "servo: no feedback sample for {silent_ms:.0} ms (servo.feedback_abort_ms): soft stop \
+             to 0 V"
+        )));
+    }
     if let LoopExit::Fault {
         error,
         safe_state_ok,
@@ -416,6 +446,7 @@ fn print_report(r: &LoopReport, log: &str, written: u64, dropped: u64, wall: Dur
         LoopExit::Completed => "completed".to_owned(),
         LoopExit::Stopped { signals } => format!("stopped by {signals} signal(s)"),
         LoopExit::Fault { .. } => "FAULT".to_owned(),
+        LoopExit::FeedbackLost { .. } => "STOPPED: feedback lost".to_owned(),
     };
     let t = &r.timing;
     eprintln!(
@@ -435,6 +466,30 @@ fn print_report(r: &LoopReport, log: &str, written: u64, dropped: u64, wall: Dur
         written,
         dropped
     );
+    if let Some(s) = &r.servo {
+        eprintln!(
+            "servo: {} snaps detected, {} outliers rejected, feedback lost {} time(s); \
+             unreachable bands of the plant (learned) {:?} rad, of the model {:?} rad",
+            s.snaps, s.outliers, s.feedback_lost, s.learned_bands, s.model_bands
+        );
+    }
+}
+
+/// The servo of `cfg` (exit 2 if its reference cannot be reached), its limits on stderr.
+fn servo_of(cfg: &Config, config_name: &str) -> Result<Servo, CliError> {
+    let servo = Servo::new(cfg).map_err(|e| CliError::bad_input(format!("{config_name}: {e}")))?;
+    let l = servo.limits();
+    eprintln!(
+        "servo: {} shape at {} V; rate limit |dφ/dt| ≤ {:.3} rad/s, |d²φ/dt²| ≤ {:.3} rad/s² \
+         (ω_n,min = {:.2} rad/s); {} unreachable band(s) of the model",
+        cfg.shape().name(),
+        cfg.waveform.amplitude_v,
+        l.velocity_rad_per_s,
+        l.acceleration_rad_per_s2,
+        servo.table().omega_n_min(),
+        servo.table().bands().count()
+    );
+    Ok(servo)
 }
 
 /// Log times for `/log`: Unix-epoch ns in real time, ns since the start in virtual time.

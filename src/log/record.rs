@@ -12,7 +12,8 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::messages::{
-    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, ShellMeasured, ShellState,
+    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, ServoState, ShellMeasured,
+    ShellState,
 };
 use super::scene::SceneUpdate;
 use crate::backend::ErrorKind;
@@ -40,6 +41,8 @@ pub enum FaultReason {
     /// The control loop stopped running (stuck in a tick) and a stop signal found it so:
     /// emergency 0 V, log finished, exit 1.
     TickHung,
+    /// The servo had no measured sample for `feedback_abort_ms`.
+    FeedbackLost,
 }
 
 impl FaultReason {
@@ -55,6 +58,7 @@ impl FaultReason {
             FaultReason::LogDiskFull => "log_disk_full",
             FaultReason::LogWriteError => "log_write_error",
             FaultReason::TickHung => "tick_hung",
+            FaultReason::FeedbackLost => "feedback_lost",
         }
     }
 }
@@ -119,6 +123,18 @@ pub enum EventDetail {
     },
     /// Free text; allocates, so for non-real-time threads only.
     Text(String),
+    /// A span of the axis: a servo snap (from, to) or an unreachable band (lo, hi).
+    Axis {
+        /// From (or lower edge), rad.
+        from_rad: f64,
+        /// To (or upper edge), rad.
+        to_rad: f64,
+    },
+    /// A duration, e.g. the servo's silence on lost feedback.
+    Millis {
+        /// Milliseconds.
+        ms: f64,
+    },
 }
 
 impl fmt::Display for EventDetail {
@@ -141,6 +157,10 @@ impl fmt::Display for EventDetail {
             } => write!(f, "reason={reason}"),
             EventDetail::Count { n } => write!(f, "n={n}"),
             EventDetail::Text(text) => f.write_str(text),
+            EventDetail::Axis { from_rad, to_rad } => {
+                write!(f, "from_rad={from_rad} to_rad={to_rad}")
+            }
+            EventDetail::Millis { ms } => write!(f, "ms={ms}"),
         }
     }
 }
@@ -221,6 +241,13 @@ pub enum Record {
         /// The message.
         msg: LoopTiming,
     },
+    /// `/servo/state` (ignored unless the writer was created with `servo: true`).
+    ServoState {
+        /// MCAP log time, ns.
+        log_time_ns: u64,
+        /// The message.
+        msg: ServoState,
+    },
     /// `/events`.
     Event {
         /// MCAP log time, ns.
@@ -266,6 +293,7 @@ impl Record {
             | Record::ShellState { log_time_ns, .. }
             | Record::ShellMeasured { log_time_ns, .. }
             | Record::LoopTiming { log_time_ns, .. }
+            | Record::ServoState { log_time_ns, .. }
             | Record::Event { log_time_ns, .. }
             | Record::Log { log_time_ns, .. }
             | Record::Scene { log_time_ns, .. }
@@ -282,6 +310,7 @@ impl Record {
             Record::ShellState { .. } => topics::SHELL_STATE,
             Record::ShellMeasured { .. } => topics::SHELL_MEASURED,
             Record::LoopTiming { .. } => topics::LOOP_TIMING,
+            Record::ServoState { .. } => topics::SERVO_STATE,
             Record::Event { .. } => topics::EVENTS,
             Record::Log { .. } => topics::LOG,
             Record::Scene { .. } | Record::ShellShape { .. } => topics::SHELL_SCENE,
@@ -295,6 +324,7 @@ impl Record {
             Record::DacWrite { msg, .. } => Some(msg.t_s),
             Record::ShellState { msg, .. } => Some(msg.t_s),
             Record::ShellMeasured { msg, .. } => Some(msg.t_s),
+            Record::ServoState { msg, .. } => Some(msg.t_s),
             Record::Event { msg, .. } => Some(msg.t_s),
             Record::Log { msg, .. } => Some(msg.t_s),
             Record::LoopTiming { .. } | Record::Scene { .. } | Record::ShellShape { .. } => None,
@@ -319,6 +349,11 @@ impl Record {
     /// `/shell/measured` record.
     pub fn shell_measured(log_time_ns: u64, msg: ShellMeasured) -> Self {
         Record::ShellMeasured { log_time_ns, msg }
+    }
+
+    /// `/servo/state` record.
+    pub fn servo_state(log_time_ns: u64, msg: ServoState) -> Self {
+        Record::ServoState { log_time_ns, msg }
     }
 
     /// `/loop/timing` record.
