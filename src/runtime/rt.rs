@@ -207,7 +207,8 @@ pub fn release_cpu_dma_latency() {
     *held = None;
 }
 
-fn set_sched_fifo(priority: i32) -> RtOutcome {
+/// `SCHED_FIFO` at `priority` for the calling thread.
+pub(crate) fn set_sched_fifo(priority: i32) -> RtOutcome {
     // Zeroed then set: musl's sched_param has more fields than glibc's.
     // SAFETY: sched_param is plain old data; all-zero is a valid value.
     let mut param: libc::sched_param = unsafe { std::mem::zeroed() };

@@ -69,11 +69,8 @@ pub fn ignore_signals() -> std::io::Result<()> {
 }
 
 fn raise_priority() {
-    let param = libc::sched_param {
-        sched_priority: WATCHER_PRIORITY,
-    };
-    // SAFETY: plain system call on the calling thread; failure (not permitted) is harmless.
-    let _ = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    // Failure (not permitted) is harmless: the watcher then runs at normal priority.
+    let _ = super::rt::set_sched_fifo(WATCHER_PRIORITY);
 }
 
 /// Installs the handlers (before returning, so no signal is missed) and counts each stop

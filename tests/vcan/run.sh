@@ -7,9 +7,10 @@
 #      falls back to x86_64-unknown-linux-gnu with `-C target-feature=+crt-static` (also a
 #      static binary);
 #   2. fetches Debian's kernel (the package linux-image-amd64 depends on) with
-#      `apt-get download`, unpacks it with `dpkg -x`, extracts the uncompressed vmlinux from
-#      the xz payload of vmlinuz (python lzma) for a fast PVH direct boot; cached under
-#      $CARGO_TARGET_DIR/vcan-cache (default target/vcan-cache), never in git;
+#      `apt-get download`, unpacks only the kernel image and the CAN modules, extracts the
+#      uncompressed vmlinux from the xz payload of vmlinuz (python lzma) for a fast PVH
+#      direct boot; cached under $CARGO_TARGET_DIR/vcan-cache (default target/vcan-cache),
+#      never in git;
 #   3. builds a busybox initramfs that loads can, can-raw, can-dev, vcan (in that order),
 #      creates vcan0 and runs the test binary, printing its result lines and
 #      `VCAN-TEST-EXIT=<status>` on the console;
@@ -104,7 +105,11 @@ if [ ! -f "$KROOT/vmlinux" ]; then
     log "fetching $PKG"
     (cd "$CACHE" && ls "${PKG}"_*.deb >/dev/null 2>&1 || apt-get download "$PKG" >&2)
     rm -rf "$KROOT.tmp" && mkdir -p "$KROOT.tmp"
-    dpkg -x "$(ls "$CACHE/${PKG}"_*.deb | head -1)" "$KROOT.tmp"
+    # Only the kernel image and the CAN modules: the whole package unpacks to ~400 MB,
+    # which a nearly full CI disk may not have.
+    dpkg-deb --fsys-tarfile "$(ls "$CACHE/${PKG}"_*.deb | head -1)" |
+        tar -x -C "$KROOT.tmp" --wildcards "./boot/vmlinuz-$KVER" \
+            "./lib/modules/$KVER/kernel/net/can/*" "./lib/modules/$KVER/kernel/drivers/net/can/*"
     python3 - "$KROOT.tmp/boot/vmlinuz-$KVER" "$KROOT.tmp/vmlinux" <<'PY'
 import lzma, sys
 data = open(sys.argv[1], "rb").read()
@@ -117,6 +122,7 @@ if not out.startswith(b"\x7fELF"):
     sys.exit("the xz payload is not an ELF kernel")
 open(sys.argv[2], "wb").write(out)
 PY
+    rm -f "$KROOT.tmp/boot/vmlinuz-$KVER" "$CACHE/${PKG}"_*.deb
     mv "$KROOT.tmp" "$KROOT"
 fi
 
