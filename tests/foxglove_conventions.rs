@@ -8,10 +8,10 @@ mod common;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use common::log_fixtures::records_of_tick;
+use common::log_fixtures::{log_time, records_of_tick, servo_state};
 use common::process::{assert_success, precess};
 use common::{repo, scratch};
-use precess::log::{LogOptions, LogWriter};
+use precess::log::{LogOptions, LogWriter, Record, topics};
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 
@@ -58,18 +58,22 @@ fn schemas(path: &Path) -> BTreeMap<String, (String, Value)> {
 fn every_schema_in_the_file_is_self_contained() {
     let dir = scratch("schemas");
     let path = dir.join("all.mcap");
+    // Every optional channel on: the scene and the servo's.
     let options = LogOptions {
         scene: true,
+        servo: true,
         ..LogOptions::default()
     };
     let (writer, tx) = LogWriter::create(&path, options).unwrap();
     for r in records_of_tick(0) {
         tx.send_blocking(r);
     }
+    tx.send_blocking(Record::servo_state(log_time(0), servo_state(0)));
     writer.finish().unwrap();
     let all = schemas(&path);
     // Every topic of the log, whatever gets added later: the check is over the file's list.
-    assert!(all.len() >= 8, "{:?}", all.keys());
+    assert!(all.len() >= 9, "{:?}", all.keys());
+    assert!(all.contains_key(topics::SERVO_STATE), "{:?}", all.keys());
     for (topic, (name, schema)) in &all {
         let mut found = Vec::new();
         references(schema, "", &mut found);

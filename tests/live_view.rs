@@ -460,6 +460,54 @@ fn hil_sim_and_the_controller_both_serve_a_live_view() {
     assert_eq!(on_sim["server_name"], "hil-sim");
 }
 
+#[test]
+fn a_servo_run_serves_servo_state_decimated_like_every_per_tick_topic() {
+    let _g = serial();
+    let Some(dir) = client_dir() else { return };
+    let scratch = scratch("servo");
+    let log = scratch.join("servo.mcap");
+    let mut run = Run::start(&mut run_cmd(&repo("config/servo.toml"), &log, 12, true));
+    let url = run.live_url();
+    let seen = client(
+        &dir,
+        &[
+            "full",
+            &url,
+            "/servo/state,/actuation/command,/shell/measured,/events,/log",
+            "4",
+        ],
+    );
+    let summary = run.finish(Duration::from_secs(60));
+    assert_eq!(summary["exit"], "completed", "{summary:#}");
+    assert!(summary["servo"].is_object(), "{summary:#}");
+    // The servo's channel is advertised like every channel of the file, schema for schema.
+    let topics = seen["topics"].as_object().unwrap();
+    let mut advertised: Vec<_> = topics
+        .iter()
+        .map(|(t, v)| {
+            (
+                t.clone(),
+                v["schema_name"].as_str().unwrap().to_owned(),
+                v["schema"].as_str().unwrap().to_owned(),
+            )
+        })
+        .collect();
+    advertised.sort();
+    let in_file = file_channels(&log);
+    assert!(in_file.iter().any(|c| c.0 == "/servo/state"), "{in_file:?}");
+    assert_eq!(advertised, in_file);
+    for (topic, t) in topics {
+        assert_eq!(t["reference"], Value::Null, "{topic}: $ref in the schema");
+        assert_eq!(t["compile_error"], Value::Null, "{topic}");
+        assert_eq!(t["invalid"], 0, "{topic}: {}", t["first_invalid"]);
+    }
+    // Logged every tick (1 kHz), sent at the 50 Hz decimation like the other per-tick topics.
+    for topic in ["/servo/state", "/actuation/command", "/shell/state"] {
+        let rate = topics[topic]["rate_hz"].as_f64().unwrap();
+        assert!((30.0..=55.0).contains(&rate), "{topic}: {rate} Hz");
+    }
+}
+
 // ---- addresses: no client needed ----
 
 fn run_virtual(extra: &[&str], log: &Path) -> std::process::Output {

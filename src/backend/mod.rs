@@ -13,14 +13,16 @@
 
 pub mod factory;
 pub mod link;
+pub mod sensor;
 pub mod sim;
 pub mod transport;
 
-pub use factory::{FactoryError, HardwareOptions, open_backend, open_hardware};
+pub use factory::{BackendPlan, FactoryError, HardwareOptions, open_backend, plan_backend};
 pub use link::HwBackend;
 pub use sim::SimBackend;
 
 use std::fmt;
+use std::sync::Arc;
 
 use crate::config::BackendKind;
 use crate::log::MeasuredSample;
@@ -106,16 +108,39 @@ impl BackendError {
     }
 }
 
-/// What a backend knows about the shell after a write.
+/// What a backend knows about the shell after a write: the simulator's truth (the sim
+/// backend, for `/shell/state`) and a new measured sample (the sim backend's sensor or the
+/// far side's feedback, for the servo and `/shell/measured`), each when there is one.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub enum Telemetry {
-    /// Nothing.
-    #[default]
-    None,
-    /// The in-process model's state.
-    Simulated(ShellSample),
-    /// A new feedback sample from the far side.
-    Measured(MeasuredSample),
+pub struct Telemetry {
+    /// The in-process model's state (the truth; never shown to the servo).
+    pub simulated: Option<ShellSample>,
+    /// A new feedback sample, delivered once.
+    pub measured: Option<MeasuredSample>,
+}
+
+impl Telemetry {
+    /// Nothing known.
+    pub const NONE: Telemetry = Telemetry {
+        simulated: None,
+        measured: None,
+    };
+
+    /// The model's state only.
+    pub fn simulated(s: ShellSample) -> Self {
+        Self {
+            simulated: Some(s),
+            measured: None,
+        }
+    }
+
+    /// A measured sample only.
+    pub fn measured(m: MeasuredSample) -> Self {
+        Self {
+            simulated: None,
+            measured: Some(m),
+        }
+    }
 }
 
 /// What a hardware backend put on the wire for the last `write_volts` (plain data, for the
@@ -142,6 +167,29 @@ pub enum BackendNotice {
     Info(String),
 }
 
+/// A way for another thread (the signal watcher) to put the 0 V codes on the wire when the
+/// tick thread is stuck: [`trigger`](Self::trigger) asks the backend's I/O thread and waits
+/// (bounded) for its confirmation. Cheap to clone.
+#[derive(Clone)]
+pub struct EmergencyStop(Arc<dyn Fn() -> bool + Send + Sync>);
+
+impl EmergencyStop {
+    /// Wraps the action; it returns whether the 0 V codes were confirmed.
+    pub fn new(action: impl Fn() -> bool + Send + Sync + 'static) -> Self {
+        Self(Arc::new(action))
+    }
+    /// Runs the action: whether the 0 V codes were confirmed.
+    pub fn trigger(&self) -> bool {
+        (self.0)()
+    }
+}
+
+impl fmt::Debug for EmergencyStop {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("EmergencyStop")
+    }
+}
+
 /// The D/A role: every call is fallible, nothing panics.
 ///
 /// Contract: `write_volts` receives voltages that already passed the safety chain (finite,
@@ -156,7 +204,7 @@ pub trait DacBackend {
     fn safe_state(&mut self) -> Result<(), BackendError>;
     /// What the backend knows of the shell after the last write (default: nothing).
     fn telemetry(&mut self) -> Telemetry {
-        Telemetry::None
+        Telemetry::NONE
     }
     /// What the last `write_volts` put on the wire (default: nothing to report).
     fn last_write(&self) -> Option<DacWriteInfo> {
@@ -164,6 +212,11 @@ pub trait DacBackend {
     }
     /// The next pending notice for the run's timeline (default: none).
     fn take_notice(&mut self) -> Option<BackendNotice> {
+        None
+    }
+    /// A handle that puts the 0 V codes on the wire from another thread, for a tick that
+    /// has stopped running (default: none — the in-process sim needs none).
+    fn emergency_stop(&self) -> Option<EmergencyStop> {
         None
     }
 }
@@ -187,6 +240,9 @@ impl<T: DacBackend + ?Sized> DacBackend for &mut T {
     fn take_notice(&mut self) -> Option<BackendNotice> {
         (**self).take_notice()
     }
+    fn emergency_stop(&self) -> Option<EmergencyStop> {
+        (**self).emergency_stop()
+    }
 }
 
 impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
@@ -207,6 +263,9 @@ impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
     }
     fn take_notice(&mut self) -> Option<BackendNotice> {
         (**self).take_notice()
+    }
+    fn emergency_stop(&self) -> Option<EmergencyStop> {
+        (**self).emergency_stop()
     }
 }
 

@@ -2,7 +2,9 @@
 
 use clap::{CommandFactory, Parser, Subcommand};
 
+mod bench_servo;
 mod identify;
+mod identify_precession;
 mod logging;
 mod progress;
 mod run;
@@ -10,6 +12,8 @@ mod run_json;
 mod run_meta;
 mod scene;
 mod sweep;
+#[cfg(debug_assertions)]
+mod test_hooks;
 mod uc;
 
 /// Exit code for bad input (config, argument, file).
@@ -85,7 +89,7 @@ enum Command {
     /// The uniform-curvature shell model: equilibria, tracking, thresholds.
     #[command(subcommand)]
     Uc(uc::UcCommand),
-    /// Benchmarks: the model's speed against error, the loop's timing.
+    /// Benchmarks: the model's speed against error, the loop's timing, the servo.
     #[command(subcommand)]
     Bench(uc::BenchCommand),
     /// Reading run logs.

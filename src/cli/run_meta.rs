@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use precess::config::{BackendKind, Config, embedded};
+use precess::config::{BackendKind, Config, embedded, read_config_file};
 use precess::log::LogAttachment;
 use sha2::{Digest, Sha256};
 
@@ -89,12 +89,12 @@ pub fn run_metadata(f: &RunFacts<'_>) -> BTreeMap<String, String> {
 pub fn source_attachments(config: &Config) -> Vec<LogAttachment> {
     config
         .provenance
-        .files()
-        .into_iter()
+        .file_names()
+        .iter()
         .filter_map(|name| {
             let text = match name.strip_prefix(embedded::PREFIX) {
                 Some(file) => embedded::get(file).map(str::to_owned),
-                None => std::fs::read_to_string(name).ok(),
+                None => read_config_file(std::path::Path::new(name)).ok(),
             }?;
             Some(LogAttachment {
                 name: name.to_owned(),

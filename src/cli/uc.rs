@@ -69,6 +69,9 @@ pub enum BenchCommand {
     /// Timing of an empty fixed-rate loop on this machine (real clock, best-effort real-time
     /// settings): lateness percentiles and overruns.
     Loop(BenchLoopArgs),
+    /// The servo's speed against error in virtual time: steps, hold, tracking against the
+    /// axis rate; open loop, feedforward, feedback; two sensors, five plants, both shapes.
+    Servo(super::bench_servo::BenchServoArgs),
 }
 
 /// Arguments of `bench loop`.
@@ -100,6 +103,12 @@ pub struct EquilibriaArgs {
     /// Shear-stiffness ratio α > 0 (1: isotropic).
     #[arg(long)]
     alpha: f64,
+    /// Non-orthotropic stiffness entry D13/D (default 0); D must stay positive definite.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    d13: f64,
+    /// Non-orthotropic stiffness entry D23/D (default 0).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    d23: f64,
     /// Target curvature in Voigt form K11,K22,G12 (G12 = 2 k̄12), 1/m.
     #[arg(long, value_parser = parse_voigt, allow_hyphen_values = true)]
     kbar: [f64; 3],
@@ -141,7 +150,17 @@ fn parse_voigt(s: &str) -> Result<[f64; 3], String> {
 struct EquilibriaJson<'a> {
     neutral: bool,
     equilibria: &'a [model::Equilibrium],
+    /// d13 = d23 = 0: θ is the paper's cone coordinate of eq:konC.
+    orthotropic: bool,
+    /// Present when D is not orthotropic: what θ means then.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    theta_coordinate: Option<&'static str>,
 }
+
+/// The note `uc equilibria --json` adds for a non-orthotropic D.
+pub const THETA_NOT_CONE_COORDINATE: &str = "D is not orthotropic (d13 or d23 != 0): theta \
+    is the angle on the rotated cone that diagonalises the energy and det k = 0 together, not \
+    the paper's cone coordinate of eq:konC; phi, k and k_voigt are the physical cylinder";
 
 /// Runs a `uc` command.
 pub fn run(cmd: UcCommand) -> CliResult {
@@ -178,6 +197,11 @@ struct TrackJson {
     theta: Vec<f64>,
     phi: Vec<f64>,
     snaps: Vec<SnapJson>,
+    /// d13 = d23 = 0: θ is the paper's cone coordinate.
+    orthotropic: bool,
+    /// Present when D is not orthotropic: what θ means then.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    theta_coordinate: Option<&'static str>,
 }
 
 fn track(a: TrackArgs) -> CliResult {
@@ -196,6 +220,8 @@ fn track(a: TrackArgs) -> CliResult {
         theta: Vec::with_capacity(steps + 1),
         phi: Vec::with_capacity(steps + 1),
         snaps: Vec::new(),
+        orthotropic: ca.cone.is_orthotropic(),
+        theta_coordinate: (!ca.cone.is_orthotropic()).then_some(THETA_NOT_CONE_COORDINATE),
     };
     let push = |out: &mut TrackJson, t: f64, theta: f64, pot: &Potential| {
         let (_, phi) = ca.cone.cylinder(pot.kappa_m(theta), theta);
@@ -265,8 +291,30 @@ fn threshold(a: ThresholdArgs) -> CliResult {
         ..ThresholdOptions::default()
     };
     let th = precess::model::threshold::thresholds(&shell, &act, &opts);
+    // Both shapes of [waveform] shape, the window centred in the config's [limits].
+    let limits = Config::load_for_model(&a.config)
+        .map(|c| (c.limits.min_v, c.limits.max_v))
+        .map_err(|e| CliError::bad_input(e.to_string()))?;
+    let shapes: Vec<precess::control::ShapeThresholds> = [
+        precess::actuation::Shape::Cardioid,
+        precess::actuation::Shape::window(limits.0, limits.1),
+    ]
+    .into_iter()
+    .map(|shape| {
+        precess::control::shape_thresholds(
+            &shell,
+            &act,
+            shape,
+            limits,
+            a.tolerance_v,
+            a.steps as usize,
+        )
+    })
+    .collect();
     if a.json {
-        println!("{}", serde_json::to_string(&th).expect("serialisable"));
+        let mut v = serde_json::to_value(th).expect("serialisable");
+        v["shapes"] = serde_json::to_value(&shapes).expect("serialisable");
+        println!("{}", serde_json::to_string(&v).expect("serialisable"));
     } else {
         let f = |v: Option<f64>| {
             v.map(|x| format!("{x:.6} V"))
@@ -292,18 +340,37 @@ fn threshold(a: ThresholdArgs) -> CliResult {
             "rho* = {:.6e}, rho** = {:.6e} (eq:rhostar); bisection tolerance {} V, {} steps/cycle",
             th.rho_star, th.rho_double_star, th.tolerance_v, th.steps_per_cycle
         );
+        for s in &shapes {
+            println!(
+                "shape {:<8} (centre {}, V̄ up to {} V): V* {}, V** {}",
+                s.shape,
+                s.centre_v.map_or("V̄/2".to_owned(), |c| format!("{c} V")),
+                s.max_amplitude_v,
+                f(s.v_star),
+                f(s.v_double_star)
+            );
+        }
     }
     Ok(())
 }
 
 fn equilibria(a: EquilibriaArgs) -> CliResult {
-    let material =
-        Material::new(a.nu, a.beta, a.alpha).map_err(|e| CliError::bad_input(e.to_string()))?;
+    let material = Material::with_coupling(a.nu, a.beta, a.alpha, a.d13, a.d23).map_err(|e| {
+        let flag = match &e {
+            model::ModelError::InvalidParameter { name, .. }
+            | model::ModelError::NotPositiveDefinite { name, .. } => format!("--{name}: "),
+            _ => String::new(),
+        };
+        CliError::bad_input(format!("{flag}{e}"))
+    })?;
     let eq = model::equilibria(material, a.kbar).map_err(|e| CliError::bad_input(e.to_string()))?;
+    let orthotropic = material.is_orthotropic();
     if a.json {
         let j = EquilibriaJson {
             neutral: eq.is_neutral(),
             equilibria: eq.as_slice(),
+            orthotropic,
+            theta_coordinate: (!orthotropic).then_some(THETA_NOT_CONE_COORDINATE),
         };
         println!("{}", serde_json::to_string(&j).expect("serialisable"));
         return Ok(());
@@ -315,14 +382,22 @@ fn equilibria(a: EquilibriaArgs) -> CliResult {
             );
         }
         Equilibria::Isolated(_) => {
+            if !orthotropic {
+                println!("note: {THETA_NOT_CONE_COORDINATE}");
+            }
             println!(
                 "{:>10} {:>12} {:>12} {:>10} {:>13} {:>8}",
                 "theta", "kappa_m", "k [1/m]", "phi", "energy", "stable"
             );
             for e in eq.as_slice() {
                 println!(
-                    "{:>10.6} {:>12.6} {:>12.6} {:>10.6} {:>13.6e} {:>8}",
-                    e.theta, e.kappa_m, e.k, e.phi, e.energy, e.stable
+                    "{:>10.6} {:>12} {:>12} {:>10.6} {:>13.6e} {:>8}",
+                    e.theta,
+                    fixed_or_sci(e.kappa_m),
+                    fixed_or_sci(e.k),
+                    e.phi,
+                    e.energy,
+                    e.stable
                 );
             }
         }
@@ -330,9 +405,20 @@ fn equilibria(a: EquilibriaArgs) -> CliResult {
     Ok(())
 }
 
+/// Six decimals, or scientific notation outside [1e−3, 1e6) so that tiny and huge curvatures
+/// stay readable.
+fn fixed_or_sci(x: f64) -> String {
+    if x == 0.0 || (1e-3..1e6).contains(&x.abs()) {
+        format!("{x:.6}")
+    } else {
+        format!("{x:.6e}")
+    }
+}
+
 /// Runs a `bench` command.
 pub fn run_bench(cmd: BenchCommand) -> CliResult {
     match cmd {
+        BenchCommand::Servo(a) => super::bench_servo::run(a),
         BenchCommand::Loop(a) => {
             if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 86_400.0) {
                 return Err(CliError::bad_input(format!(
@@ -382,12 +468,16 @@ pub fn run_bench(cmd: BenchCommand) -> CliResult {
                     r.equilibria_ns, r.tracker_step_ns, r.max_error_rad, r.inputs
                 );
                 println!(
-                    "{:<32} {:>10} {:>12} {:>14}",
+                    "general D (d13, d23 != 0): all equilibria {:.0} ns; tracker step {:.0} ns; max error {:.2e} rad against a brute-force minimisation in phi",
+                    r.general_equilibria_ns, r.general_tracker_step_ns, r.general_max_error_rad
+                );
+                println!(
+                    "{:<48} {:>10} {:>12} {:>14}",
                     "method", "tolerance", "ns/call", "max error rad"
                 );
                 for row in &r.table {
                     println!(
-                        "{:<32} {:>10.0e} {:>12.0} {:>14.2e}",
+                        "{:<48} {:>10.0e} {:>12.0} {:>14.2e}",
                         row.method, row.tolerance, row.ns_per_call, row.max_error_rad
                     );
                 }

@@ -23,6 +23,7 @@ pub mod embedded;
 mod error;
 mod live;
 mod model_params;
+mod servo;
 mod source;
 mod validate;
 
@@ -42,7 +43,11 @@ pub use backend::{
 };
 pub use error::ConfigError;
 pub use live::LiveConfig;
-pub use source::{EmbeddedResolver, FsResolver, IncludeResolver, Provenance};
+pub use servo::{
+    FeedforwardKind, MAX_TRAJECTORY_ROWS, PlantConfig, ReferenceKind, SensorConfig, SensorSpec,
+    ServoConfig, WaveShape,
+};
+pub use source::{EmbeddedResolver, FsResolver, IncludeResolver, Provenance, read_config_file};
 
 /// A validated configuration: the merged result of a file and its includes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -75,12 +80,22 @@ pub struct Config {
     /// `[sweep]`: rate and amplitude sweeps (`precess sweep`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sweep: Option<SweepConfig>,
+    /// `[servo]`: closed-loop axis control (SPEC §11).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub servo: Option<ServoConfig>,
+    /// `[sensor]`: what the sim backend lets the controller measure.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<SensorConfig>,
+    /// `[plant]`: how the simulated shell differs from the model (sim backend, `hil-sim`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<PlantConfig>,
     /// Where each key came from (not part of the TOML).
     #[serde(skip)]
     pub provenance: Provenance,
 }
 
-/// `[shell]` (paper eq:Dmatrix, section 5). All keys required.
+/// `[shell]` (paper eq:Dmatrix, section 5). The first seven keys are required; `d13`,
+/// `d23` (default 0) and `density_kg_per_m3` (default 8960) are optional (SPEC §11).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShellConfig {
@@ -98,6 +113,21 @@ pub struct ShellConfig {
     pub thickness_m: f64,
     /// Plastic curvature k̄P, 1/m (may be negative).
     pub plastic_curvature_per_m: f64,
+    /// D13/D: non-orthotropic bending–twist entry of the Voigt stiffness (default 0); with
+    /// `d23`, D must stay positive definite.
+    #[serde(default)]
+    pub d13: f64,
+    /// D23/D (default 0).
+    #[serde(default)]
+    pub d23: f64,
+    /// Mass density ρ, kg/m³, for the `dynamic` fidelity (default 8960, copper; the paper
+    /// prints 9690), in (0, 100000].
+    #[serde(default = "default_density")]
+    pub density_kg_per_m3: f64,
+}
+
+fn default_density() -> f64 {
+    crate::model::params::DEFAULT_DENSITY_KG_PER_M3
 }
 
 /// `[actuators]` (eq:barkv). All keys required.
@@ -116,8 +146,12 @@ pub struct ActuatorsConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WaveformConfig {
-    /// V̄, volts, in (0, 1500].
+    /// V̄, volts: each channel's peak-to-peak swing; in (0, 1500] for the cardioid, in
+    /// (0, max_v − min_v] for the window.
     pub amplitude_v: f64,
+    /// The shape of the law: `cardioid` (default) or `window`.
+    #[serde(default, skip_serializing_if = "WaveShape::is_cardioid")]
+    pub shape: WaveShape,
     /// ω, rad/s, > 0 (number or angle string such as `"pi/150"`).
     pub rate_rad_per_s: f64,
     /// t0, rad (default 0).
@@ -277,7 +311,7 @@ impl Config {
     /// Loads, merges and validates the file at `path` (includes relative to it).
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = source::read_config_file(path).map_err(|source| ConfigError::Read {
             file: name.clone(),
             source,
         })?;
@@ -301,7 +335,7 @@ impl Config {
     /// Never used to drive a backend.
     pub fn load_for_model(path: &Path) -> Result<Config, ConfigError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = source::read_config_file(path).map_err(|source| ConfigError::Read {
             file: name.clone(),
             source,
         })?;
@@ -326,6 +360,7 @@ impl Config {
             table.insert("waveform".into(), Value::Table(w));
         }
         convert_angles(&mut table, &prov)?;
+        servo::convert_angles(&mut table, &prov)?;
         source_defaults_from_sweep(&mut table, &mut prov);
         check_unknown_keys(&table, "", &prov)?;
         for required in ["shell", "actuators", "waveform"] {
@@ -347,6 +382,7 @@ impl Config {
                 }
             })?;
         config.provenance = prov;
+        servo::load_trajectory(&mut config)?;
         config.validate()?;
         config.fill_defaults();
         Ok(config)
@@ -380,8 +416,11 @@ impl Config {
     }
 
     /// Seconds of full-amplitude waveform between ramp-in end and ramp-out start:
-    /// `cycles · 2π/ω`, or `duration_s`.
+    /// `cycles · 2π/ω`, or `duration_s`; with `[servo]`, the reference's plateau.
     pub fn plateau_s(&self) -> f64 {
+        if let Some(s) = &self.servo {
+            return s.plateau_s();
+        }
         match (self.waveform.cycles, self.waveform.duration_s) {
             (_, Some(d)) => d,
             (c, None) => c.unwrap_or(1.0) * 2.0 * PI / self.waveform.rate_rad_per_s,
@@ -431,7 +470,7 @@ impl Config {
     pub fn actuator(&self) -> Result<Actuator, ConfigError> {
         let chain = SafetyChain::new(self.limits()?, self.tick_rate_hz())
             .map_err(|e| self.invalid_limits(e))?;
-        Ok(Actuator::new(self.cardioid(), self.envelope(), chain))
+        Ok(Actuator::new(self.cardioid(), self.envelope(), chain).with_shape(self.shape()))
     }
 
     fn invalid_limits(&self, e: crate::actuation::LimitsError) -> ConfigError {
@@ -567,6 +606,9 @@ fn known_keys(path: &str) -> Option<&'static [&'static str]> {
         "log" => fields_of::<LogConfig>(),
         "live" => fields_of::<LiveConfig>(),
         "sweep" => fields_of::<SweepConfig>(),
+        "servo" => fields_of::<ServoConfig>(),
+        "sensor" => fields_of::<SensorConfig>(),
+        "plant" => fields_of::<PlantConfig>(),
         _ => return None,
     })
 }

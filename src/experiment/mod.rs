@@ -1,8 +1,10 @@
 //! Experiments: benchmarks of the model, sweeps and reports.
 
+pub mod axis_series;
 pub mod figures;
 pub mod model_bench;
 pub mod report;
 pub mod scene;
+pub mod servo_bench;
 pub mod svg;
 pub mod sweep;

@@ -3,24 +3,24 @@
 //! remembered so that the live view advertises exactly the file's list.
 
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
 
 use super::error::LogError;
 use super::live::{LiveFeed, LiveServer};
 use super::messages::TopicMessage;
+use super::sink::LogFile;
 
 /// The MCAP writer while channels are registered, with the list of what was registered (the
 /// live view advertises exactly that list).
 pub(super) struct Registry {
-    pub(super) mcap: mcap::Writer<BufWriter<File>>,
+    pub(super) mcap: mcap::Writer<BufWriter<LogFile>>,
     /// (channel id, topic, schema name, schema bytes).
     pub(super) registered: Vec<(u16, &'static str, &'static str, Vec<u8>)>,
 }
 
 impl std::ops::Deref for Registry {
-    type Target = mcap::Writer<BufWriter<File>>;
+    type Target = mcap::Writer<BufWriter<LogFile>>;
     fn deref(&self) -> &Self::Target {
         &self.mcap
     }

@@ -2,8 +2,8 @@
 //! `jsonschema` schemas, written by a dedicated thread.
 //!
 //! - [`messages`]: one struct per topic ([`ActuationCommand`], [`DacWrite`], [`ShellState`],
-//!   [`ShellMeasured`], [`LoopTiming`], [`Event`], [`LogLine`]) and [`SceneUpdate`] for the
-//!   opt-in `/shell/scene`.
+//!   [`ShellMeasured`], [`LoopTiming`], [`Event`], [`LogLine`], [`ServoState`] for runs with
+//!   `[servo]`) and [`SceneUpdate`] for the opt-in `/shell/scene`.
 //! - [`Record`]: what the tick thread sends; plain old data, so sending allocates nothing.
 //! - [`LogWriter`] / [`LogSender`]: a bounded lock-free queue to the writer thread. A full
 //!   queue drops and counts, never waits; the count lands in the file as a
@@ -26,11 +26,13 @@ mod error;
 pub mod live;
 mod log_level;
 pub mod messages;
+mod options;
 pub mod read;
 mod record;
 mod scene;
 pub mod schema;
 mod sender;
+mod sink;
 mod summary;
 mod tracing_layer;
 mod writer;
@@ -39,8 +41,9 @@ pub use error::LogError;
 pub use live::{LiveOptions, LiveServer, LiveStats};
 pub use messages::{
     ActuationCommand, DacWrite, Event, EventKind, LogLevel, LogLine, LoopTiming, MeasuredSample,
-    ShellMeasured, ShellState, TopicMessage, WriteResult, topics,
+    ServoState, ShellMeasured, ShellState, TopicMessage, WriteResult, topics,
 };
+pub use options::{CONFIG_METADATA_NAME, LogAttachment, LogOptions, LogStats};
 pub use read::{LogReader, ReadStatus, Stamped};
 pub use record::{EventDetail, EventRecord, FaultReason, Record};
 pub use scene::{
@@ -48,6 +51,7 @@ pub use scene::{
     SceneUpdate, TriangleListPrimitive, Vector3,
 };
 pub use sender::LogSender;
-pub use summary::{FaultEntry, PercentilesUs, RunSummary, summarize};
+pub use sink::RESERVE_BYTES;
+pub use summary::{FaultEntry, PercentilesUs, RunSummary, ServoSummary, summarize};
 pub use tracing_layer::{LogClock, McapTracingLayer};
-pub use writer::{CONFIG_METADATA_NAME, LogAttachment, LogOptions, LogStats, LogWriter};
+pub use writer::LogWriter;

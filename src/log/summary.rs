@@ -13,8 +13,8 @@ use serde::{Deserialize, Serialize};
 
 use super::error::LogError;
 use super::messages::topics;
+use super::options::CONFIG_METADATA_NAME;
 use super::read::{Entry, LogReader, Metadata, ReadStatus};
-use super::writer::CONFIG_METADATA_NAME;
 
 /// Three percentiles and the maximum of a distribution, in microseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -27,6 +27,36 @@ pub struct PercentilesUs {
     pub p999: f64,
     /// Maximum.
     pub max: f64,
+}
+
+/// The servo's error over a run with `[servo]` (from `/servo/state`, every tick that had
+/// a measurement): |reference − measured axis|.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ServoSummary {
+    /// `/servo/state` messages.
+    pub ticks: u64,
+    /// Ticks with a measured axis (the error is known).
+    pub measured_ticks: u64,
+    /// New samples received.
+    pub samples: u64,
+    /// Median |error|, rad.
+    pub error_p50_rad: f64,
+    /// 95th percentile of |error|, rad.
+    pub error_p95_rad: f64,
+    /// 99th percentile of |error|, rad.
+    pub error_p99_rad: f64,
+    /// Largest |error|, rad.
+    pub error_max_rad: f64,
+    /// RMS error, rad.
+    pub error_rms_rad: f64,
+    /// Samples rejected as outliers.
+    pub outliers: u64,
+    /// Snaps detected from the measurements.
+    pub snaps: u64,
+    /// Ticks with the feedback lost (phase held).
+    pub feedback_lost_ticks: u64,
+    /// Ticks with the reference in a band (axis held at its edge).
+    pub band_hold_ticks: u64,
 }
 
 /// A fault event of the run.
@@ -106,6 +136,13 @@ pub struct RunSummary {
     /// `published`, `decimated`, `overflow_notices`: messages a slow client lost), when the
     /// run served one.
     pub live: Option<BTreeMap<String, u64>>,
+    /// The log failed during the run (a `fault` event with reason `log_disk_full` or
+    /// `log_write_error`): its run time and reason. Records after it were not written.
+    pub log_failure: Option<FaultEntry>,
+    /// Records not written after a log failure (the `records_lost` event).
+    pub records_lost: u64,
+    /// The servo's error percentiles (runs with `[servo]`).
+    pub servo: Option<ServoSummary>,
 }
 
 /// Reads the log at `path` and summarises it. Fails only if the file cannot be read or is
@@ -159,6 +196,16 @@ struct LogView {
 }
 
 #[derive(Deserialize)]
+struct ServoView {
+    error_rad: Option<f64>,
+    new_sample: Option<bool>,
+    outlier: Option<bool>,
+    snap: Option<bool>,
+    feedback_lost: Option<bool>,
+    band_hold: Option<bool>,
+}
+
+#[derive(Deserialize)]
 struct EventView {
     t_s: Option<f64>,
     kind: String,
@@ -188,6 +235,10 @@ struct Accumulator {
     run: Option<BTreeMap<String, String>>,
     log_levels: BTreeMap<String, u64>,
     live: Option<BTreeMap<String, u64>>,
+    log_failure: Option<FaultEntry>,
+    records_lost: u64,
+    servo_errors: Vec<f64>,
+    servo_counts: [u64; 6],
 }
 
 /// The counts of a `live k=v ...` info event.
@@ -228,6 +279,10 @@ impl Default for Accumulator {
             run: None,
             log_levels: BTreeMap::new(),
             live: None,
+            log_failure: None,
+            records_lost: 0,
+            servo_errors: Vec::new(),
+            servo_counts: [0; 6],
         }
     }
 }
@@ -313,6 +368,24 @@ impl Accumulator {
                     self.last_command_t_s = c.t_s.or(self.last_command_t_s);
                 })
                 .is_ok(),
+            topics::SERVO_STATE => serde_json::from_slice::<ServoView>(data)
+                .map(|s| {
+                    if let Some(e) = s.error_rad.filter(|e| e.is_finite()) {
+                        self.servo_errors.push(e.abs());
+                    }
+                    let flags = [
+                        s.new_sample,
+                        s.outlier,
+                        s.snap,
+                        s.feedback_lost,
+                        s.band_hold,
+                    ];
+                    self.servo_counts[0] += 1;
+                    for (c, f) in self.servo_counts[1..].iter_mut().zip(flags) {
+                        *c += u64::from(f == Some(true));
+                    }
+                })
+                .is_ok(),
             topics::SHELL_STATE => serde_json::from_slice::<StateView>(data)
                 .map(|s| self.snap_states += u64::from(s.snap == Some(true)))
                 .is_ok(),
@@ -320,10 +393,16 @@ impl Accumulator {
                 .map(|ev| {
                     match ev.kind.as_str() {
                         "snap" => self.snap_events += 1,
-                        "fault" => self.faults.push(FaultEntry {
-                            t_s: ev.t_s.unwrap_or(f64::NAN),
-                            detail: ev.detail.clone().unwrap_or_default(),
-                        }),
+                        "fault" => {
+                            let entry = FaultEntry {
+                                t_s: ev.t_s.unwrap_or(f64::NAN),
+                                detail: ev.detail.clone().unwrap_or_default(),
+                            };
+                            if self.log_failure.is_none() && entry.detail.contains("reason=log_") {
+                                self.log_failure = Some(entry.clone());
+                            }
+                            self.faults.push(entry);
+                        }
                         "dropped_records" => {
                             self.dropped = self.dropped.max(dropped_count(&ev).unwrap_or(0));
                         }
@@ -331,6 +410,10 @@ impl Accumulator {
                             if let Some(c) = ev.detail.as_deref().and_then(live_counts) {
                                 self.live = Some(c);
                             }
+                        }
+                        "records_lost" => {
+                            self.records_lost =
+                                self.records_lost.max(dropped_count(&ev).unwrap_or(0));
                         }
                         _ => {}
                     }
@@ -348,12 +431,44 @@ impl Accumulator {
         self.undecodable += u64::from(!ok);
     }
 
+    fn servo_summary(&mut self) -> Option<ServoSummary> {
+        let [ticks, samples, outliers, snaps, lost, band] = self.servo_counts;
+        if ticks == 0 {
+            return None;
+        }
+        let e = &mut self.servo_errors;
+        e.sort_by(f64::total_cmp);
+        let q = |p: f64| {
+            if e.is_empty() {
+                f64::NAN
+            } else {
+                e[((e.len() - 1) as f64 * p).round() as usize]
+            }
+        };
+        let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len().max(1) as f64).sqrt();
+        Some(ServoSummary {
+            ticks,
+            measured_ticks: e.len() as u64,
+            samples,
+            error_p50_rad: q(0.5),
+            error_p95_rad: q(0.95),
+            error_p99_rad: q(0.99),
+            error_max_rad: q(1.0),
+            error_rms_rad: rms,
+            outliers,
+            snaps,
+            feedback_lost_ticks: lost,
+            band_hold_ticks: band,
+        })
+    }
+
     fn into_summary(
-        self,
+        mut self,
         path: PathBuf,
         truncated: bool,
         read_error: Option<String>,
     ) -> RunSummary {
+        let servo = self.servo_summary();
         let pointer_f64 = |p: &str| self.config.as_ref()?.pointer(p)?.as_f64();
         let backend = self
             .config
@@ -396,6 +511,9 @@ impl Accumulator {
             run: self.run,
             log_levels: self.log_levels,
             live: self.live,
+            log_failure: self.log_failure,
+            records_lost: self.records_lost,
+            servo,
             config: self.config,
             message_counts: self.counts,
             events: self.events,
@@ -517,6 +635,35 @@ impl fmt::Display for RunSummary {
                 get("published"),
                 get("decimated"),
                 get("overflow_notices")
+            )?;
+        }
+        if let Some(lf) = &self.log_failure {
+            writeln!(
+                f,
+                "LOG FAILED   at t = {:.6} s ({}): {} records after it were not written; the \
+                 run stopped softly to 0 V, which this file does not show",
+                lf.t_s, lf.detail, self.records_lost
+            )?;
+        }
+        if let Some(s) = &self.servo {
+            let deg = |r: f64| r.to_degrees();
+            writeln!(
+                f,
+                "servo        |error| p50 {:.4}°  p95 {:.4}°  p99 {:.4}°  max {:.4}°  rms {:.4}° \
+                 ({} of {} ticks measured, {} samples)",
+                deg(s.error_p50_rad),
+                deg(s.error_p95_rad),
+                deg(s.error_p99_rad),
+                deg(s.error_max_rad),
+                deg(s.error_rms_rad),
+                s.measured_ticks,
+                s.ticks,
+                s.samples
+            )?;
+            writeln!(
+                f,
+                "             {} outliers, {} snaps detected, feedback lost {} ticks, band hold {} ticks",
+                s.outliers, s.snaps, s.feedback_lost_ticks, s.band_hold_ticks
             )?;
         }
         if self.undecodable > 0 {

@@ -2,101 +2,28 @@
 //! MCAP file.
 
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use mcap::records::{MessageHeader, Metadata};
-
-use super::channels::{Registry, advertise, register};
-use super::live::{LiveFeed, LiveServer, LiveStats};
 use mcap::{Compression, WriteOptions};
 
+use super::channels::{Registry, advertise, register};
 use super::error::LogError;
+use super::live::{LiveFeed, LiveStats};
 use super::messages::{
-    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, ShellMeasured, ShellState,
+    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, ServoState, ShellMeasured,
+    ShellState,
 };
-use super::record::{EventDetail, EventRecord, Record};
+use super::options::{CONFIG_METADATA_NAME, LogOptions, LogStats};
+use super::record::{EventDetail, EventRecord, FaultReason, Record};
 use super::scene::SceneUpdate;
 use super::sender::{LogSender, Shared};
-
-/// Name of the MCAP metadata record holding the run's validated configuration.
-pub const CONFIG_METADATA_NAME: &str = "config";
-
-/// Options of a run log.
-#[derive(Debug, Clone)]
-pub struct LogOptions {
-    /// Capacity of the tick → writer queue, in records (at least 1).
-    pub queue_capacity: usize,
-    /// The writer closes the current chunk and flushes the file at least this often, so a
-    /// killed run stays readable up to the last flush.
-    pub flush_interval: Duration,
-    /// Target uncompressed chunk size in bytes.
-    pub chunk_size: u64,
-    /// Register the opt-in `/shell/scene` channel; scene records are ignored otherwise.
-    pub scene: bool,
-    /// Content of the `config` metadata record, written at creation (e.g. keys `toml` and
-    /// `json` holding the validated configuration).
-    pub metadata: BTreeMap<String, String>,
-    /// MCAP attachments written at creation (e.g. the source TOML files).
-    pub attachments: Vec<LogAttachment>,
-    /// The live view to feed: every channel registered in the file is advertised on it and
-    /// every record written is offered to it ([`live`](super::live)).
-    pub live: Option<LiveServer>,
-}
-
-/// An MCAP attachment: a file stored whole in the log (`precess run` stores the source TOML
-/// of the configuration, media type `application/toml`).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct LogAttachment {
-    /// Its name (the file's path as given).
-    pub name: String,
-    /// Media type.
-    pub media_type: String,
-    /// Its content.
-    pub data: Vec<u8>,
-}
-
-impl Default for LogOptions {
-    fn default() -> Self {
-        Self {
-            queue_capacity: 65_536,
-            flush_interval: Duration::from_secs(1),
-            chunk_size: 1024 * 1024,
-            scene: false,
-            metadata: BTreeMap::new(),
-            attachments: Vec::new(),
-            live: None,
-        }
-    }
-}
-
-impl LogOptions {
-    /// Sets the `config` metadata record to the validated configuration as TOML (key `toml`)
-    /// and JSON (key `json`, which [`summarize`](super::summarize) reads back).
-    pub fn with_config(mut self, toml: impl Into<String>, json: impl Into<String>) -> Self {
-        self.metadata.insert("toml".to_owned(), toml.into());
-        self.metadata.insert("json".to_owned(), json.into());
-        self
-    }
-}
-
-/// What a finished log contains.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
-pub struct LogStats {
-    /// Messages written, including the writer's own `dropped_records` events.
-    pub records_written: u64,
-    /// Records refused because the queue was full (or sent after the writer stopped).
-    pub records_dropped: u64,
-    /// Size of the finished file in bytes.
-    pub bytes: u64,
-    /// What the live view did, when the log fed one.
-    pub live: Option<LiveStats>,
-}
+use super::sink::LogFile;
 
 /// Owner of the writer thread of one MCAP run log.
 ///
@@ -109,6 +36,7 @@ pub struct LogWriter {
     shared: Arc<Shared>,
     thread: Option<JoinHandle<Result<LogStats, LogError>>>,
     path: PathBuf,
+    has_disk_reserve: bool,
     /// Metadata records waiting for the writer thread ([`write_metadata`](Self::write_metadata)).
     pending_metadata: PendingMetadata,
 }
@@ -133,6 +61,7 @@ impl LogWriter {
             });
         }
         let mut state = FileState::create(path, &options)?;
+        let has_disk_reserve = state.mcap_sink_has_reserve;
         let pending_metadata = PendingMetadata::default();
         state.pending_metadata = pending_metadata.clone();
         let shared = Arc::new(Shared::new(options.queue_capacity));
@@ -158,6 +87,7 @@ impl LogWriter {
                 shared,
                 thread: Some(thread),
                 path: path.to_owned(),
+                has_disk_reserve,
                 pending_metadata,
             },
             sender,
@@ -172,6 +102,12 @@ impl LogWriter {
     /// The file being written.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// Whether a disk-space reserve is held for recording a full disk (none could be
+    /// allocated on a nearly full file system: a full disk then loses the file's end).
+    pub fn has_disk_reserve(&self) -> bool {
+        self.has_disk_reserve
     }
 
     /// Records dropped so far.
@@ -263,7 +199,7 @@ impl Drop for LogWriter {
 }
 
 /// Index of each topic's channel in [`FileState::channels`].
-const N_TOPICS: usize = 8;
+const N_TOPICS: usize = 9;
 
 /// Mesh resolution of `/shell/scene`: rings × sectors around the centre.
 const SCENE_RINGS: usize = 12;
@@ -279,13 +215,20 @@ fn topic_index(rec: &Record) -> usize {
         Record::Event { .. } => 5,
         Record::Log { .. } => 6,
         Record::Scene { .. } | Record::ShellShape { .. } => 7,
+        Record::ServoState { .. } => 8,
     }
 }
 
 /// The open MCAP file and the writer thread's bookkeeping.
 struct FileState {
-    mcap: mcap::Writer<BufWriter<File>>,
+    mcap: mcap::Writer<BufWriter<LogFile>>,
     path: PathBuf,
+    /// Set by the sink when the disk filled (its reserve released).
+    disk_full: Arc<AtomicBool>,
+    /// Whether the sink holds a disk-space reserve.
+    mcap_sink_has_reserve: bool,
+    /// The first write failure, once it happened.
+    failure: Option<Failure>,
     /// Channel id per topic index (`None`: scene channel not enabled).
     channels: [Option<u16>; N_TOPICS],
     sequences: [u32; N_TOPICS],
@@ -300,16 +243,25 @@ struct FileState {
     pending_metadata: PendingMetadata,
 }
 
+/// A write failure and what followed it.
+struct Failure {
+    cause: LogError,
+    failed_at_s: f64,
+    /// Records the writer took from the queue after the failure (not written).
+    drained: u64,
+    /// The senders' drop count at the failure (later drops are records lost too).
+    dropped_before: u64,
+}
+
 impl FileState {
     fn create(path: &Path, options: &LogOptions) -> Result<Self, LogError> {
         let create_err = |source| LogError::Create {
             path: path.to_owned(),
             source,
         };
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(create_err)?;
-        }
-        let file = File::create(path).map_err(create_err)?;
+        let file = LogFile::create(path)?;
+        let disk_full = file.disk_full_flag();
+        let mcap_sink_has_reserve = file.has_reserve();
         let mcap_err = |source| LogError::Mcap {
             path: path.to_owned(),
             source,
@@ -322,7 +274,10 @@ impl FileState {
             .profile("")
             .library(concat!("precess/", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::with_capacity(256 * 1024, file))
-            .map_err(mcap_err)?;
+            .map_err(|e| match e {
+                mcap::McapError::Io(source) => create_err(source),
+                other => mcap_err(other),
+            })?;
         let mut mcap = Registry {
             mcap,
             registered: Vec::new(),
@@ -337,6 +292,9 @@ impl FileState {
         channels[6] = Some(register::<LogLine>(&mut mcap, path)?);
         if options.scene {
             channels[7] = Some(register::<SceneUpdate>(&mut mcap, path)?);
+        }
+        if options.servo {
+            channels[8] = Some(register::<ServoState>(&mut mcap, path)?);
         }
         mcap.write_metadata(&Metadata {
             name: CONFIG_METADATA_NAME.to_owned(),
@@ -362,6 +320,9 @@ impl FileState {
         Ok(Self {
             mcap: mcap.mcap,
             path: path.to_owned(),
+            disk_full,
+            mcap_sink_has_reserve,
+            failure: None,
             channels,
             sequences: [0; N_TOPICS],
             buf: Vec::with_capacity(4096),
@@ -394,6 +355,7 @@ impl FileState {
             Record::ShellState { msg, .. } => serde_json::to_writer(buf, msg),
             Record::ShellMeasured { msg, .. } => serde_json::to_writer(buf, msg),
             Record::LoopTiming { msg, .. } => serde_json::to_writer(buf, msg),
+            Record::ServoState { msg, .. } => serde_json::to_writer(buf, msg),
             Record::Event { msg, .. } => serde_json::to_writer(buf, &msg.to_event()),
             Record::Log { msg, .. } => serde_json::to_writer(buf, msg),
             Record::Scene { msg, .. } => serde_json::to_writer(buf, msg.as_ref()),
@@ -513,10 +475,99 @@ impl FileState {
         Ok(())
     }
 
+    /// After a write: an error, or a full disk (the write itself succeeded on the released
+    /// reserve), puts the writer in its failure mode.
+    fn check(&mut self, result: Result<(), LogError>, shared: &Shared) {
+        match result {
+            Err(e) => self.fail(e, shared),
+            Ok(()) if self.disk_full.load(Ordering::Acquire) => {
+                let cause = LogError::DiskFull {
+                    path: self.path.clone(),
+                };
+                self.fail(cause, shared);
+            }
+            Ok(()) => {}
+        }
+    }
+
+    /// The failure mode: the senders are told (`failed`, and `closed` so that nothing waits
+    /// for the queue), nothing more is written but the fault itself — where the file can still
+    /// take it — and, at the stop, the count of records lost and the summary section.
+    fn fail(&mut self, cause: LogError, shared: &Shared) {
+        if self.failure.is_some() {
+            return;
+        }
+        shared.failed.store(true, Ordering::Release);
+        shared.closed.store(true, Ordering::Release);
+        let reason = if self.disk_full.load(Ordering::Acquire) {
+            FaultReason::LogDiskFull
+        } else {
+            FaultReason::LogWriteError
+        };
+        self.failure = Some(Failure {
+            cause,
+            failed_at_s: self.last_t_s,
+            drained: 0,
+            dropped_before: shared.dropped.load(Ordering::Relaxed),
+        });
+        let rec = Record::Event {
+            log_time_ns: self.last_log_time_ns,
+            msg: EventRecord::new(
+                self.last_t_s,
+                EventKind::Fault,
+                EventDetail::Fault {
+                    channel: None,
+                    reason,
+                },
+            ),
+        };
+        // Best effort: after an I/O error the MCAP writer refuses further writes.
+        if self.write(&rec).is_ok() {
+            let _ = self.flush();
+        }
+    }
+
+    /// Finishes a failed file as far as it goes and returns the error for
+    /// [`LogWriter::finish`].
+    fn finish_failed(mut self, f: Failure, shared: &Shared) -> LogError {
+        let records_lost = f.drained
+            + shared
+                .dropped
+                .load(Ordering::Relaxed)
+                .saturating_sub(f.dropped_before);
+        let rec = Record::Event {
+            log_time_ns: self.last_log_time_ns,
+            msg: EventRecord::new(
+                self.last_t_s,
+                EventKind::RecordsLost,
+                EventDetail::Count { n: records_lost },
+            ),
+        };
+        let path = self.path.clone();
+        let file_finished = self.write(&rec).is_ok() && self.finish_file().is_ok();
+        LogError::WriteFailed {
+            path,
+            cause: Box::new(f.cause),
+            failed_at_s: f.failed_at_s,
+            records_lost,
+            file_finished,
+        }
+    }
+
+    /// Writes what waits (metadata, the live view's counts), closes the live channels and
+    /// finishes the file.
     fn finish(mut self) -> Result<LogStats, LogError> {
         self.write_pending_metadata(true)?;
         let live = self.write_live_stats()?;
-        // Close the live channels before the file: clients see them go.
+        Ok(LogStats {
+            live,
+            ..self.finish_file()?
+        })
+    }
+
+    /// Closes the live channels (clients see them go) and finishes the MCAP file: summary
+    /// section, footer, sync.
+    fn finish_file(mut self) -> Result<LogStats, LogError> {
         self.live = None;
         if let Err(e) = self.mcap.finish() {
             return Err(self.mcap_err(e));
@@ -525,18 +576,19 @@ impl FileState {
             path: path.to_owned(),
             source,
         };
-        let file = self
+        let sink = self
             .mcap
             .into_inner()
             .into_inner()
             .map_err(|e| io_err(&self.path, e.into_error()))?;
+        let file = sink.file();
         file.sync_all().map_err(|e| io_err(&self.path, e))?;
         let bytes = file.metadata().map_err(|e| io_err(&self.path, e))?.len();
         Ok(LogStats {
             records_written: self.written,
             records_dropped: 0,
             bytes,
-            live,
+            live: None,
         })
     }
 }
@@ -559,30 +611,53 @@ fn run(
         if let Some(live) = &mut state.live {
             live.tick();
         }
-        state.write_pending_metadata(false)?;
+        if state.failure.is_none() {
+            let written = state.write_pending_metadata(false);
+            state.check(written, shared);
+        }
         let mut popped = 0;
         while popped < BATCH {
             let Some(rec) = shared.queue.pop() else { break };
-            state.write(&rec)?;
             popped += 1;
+            if let Some(f) = &mut state.failure {
+                f.drained += 1;
+                continue;
+            }
+            let written = state.write(&rec);
+            state.check(written, shared);
         }
         let drained = popped < BATCH;
+        if drained && stopping {
+            return match state.failure.take() {
+                None => {
+                    let dropped = shared.dropped.load(Ordering::Relaxed);
+                    if dropped != reported_dropped {
+                        state.write_dropped(dropped)?;
+                    }
+                    state.finish()
+                }
+                Some(f) => Err(state.finish_failed(f, shared)),
+            };
+        }
+        if state.failure.is_some() {
+            if popped == 0 {
+                std::thread::park_timeout(Duration::from_millis(1));
+            }
+            continue;
+        }
         let flush_due = state.dirty && last_flush.elapsed() >= flush_interval;
         let flush_asked = drained && flush_ticket > shared.flush_done.load(Ordering::Acquire);
-        if flush_due || flush_asked || (drained && stopping) {
+        if flush_due || flush_asked {
             let dropped = shared.dropped.load(Ordering::Relaxed);
             if dropped != reported_dropped {
-                state.write_dropped(dropped)?;
+                let written = state.write_dropped(dropped);
+                state.check(written, shared);
                 reported_dropped = dropped;
             }
-        }
-        if drained && stopping {
-            return state.finish();
-        }
-        if flush_due || flush_asked {
-            state.flush()?;
+            let flushed = state.flush();
+            state.check(flushed, shared);
             last_flush = Instant::now();
-            if flush_asked {
+            if flush_asked && state.failure.is_none() {
                 shared.flush_done.store(flush_ticket, Ordering::Release);
             }
         }

@@ -68,7 +68,8 @@ impl HilSim {
         Self::start_with(protocol, config, log, &[])
     }
 
-    /// Starts `hil-sim --pty --protocol P [--log LOG] EXTRA... CONFIG`.
+    /// Starts `hil-sim --pty --protocol P [--log LOG] EXTRA... CONFIG` (`--feedback-hz 100`,
+    /// `--live 127.0.0.1:PORT`, ...).
     pub fn start_with(protocol: &str, config: &str, log: Option<&Path>, extra: &[&str]) -> Self {
         let mut cmd = Command::new(hil_sim_bin());
         cmd.args(["--pty", "--protocol", protocol]);

@@ -3,7 +3,7 @@
 use precess::config::BackendKind;
 use precess::log::{
     ActuationCommand, DacWrite, EventDetail, EventKind, FaultReason, LogLine, LoopTiming, Record,
-    SceneUpdate, ShellMeasured, ShellState, WriteResult,
+    SceneUpdate, ServoState, ShellMeasured, ShellState, WriteResult,
 };
 
 /// Log time of tick `i` at 1 kHz, in ns since start (virtual-time convention).
@@ -144,6 +144,33 @@ pub fn scene(i: u64) -> SceneUpdate {
 }
 
 /// The eight records of tick `i`, one per topic.
+/// A `/servo/state` message (runs with `[servo]`; not in [`records_of_tick`]): measured
+/// values from tick 3 on, `null` before.
+pub fn servo_state(i: u64) -> ServoState {
+    let x = i as f64;
+    let measured = (i >= 3).then_some(0.01 * x - 0.001);
+    ServoState {
+        t_s: t_s(i),
+        reference_phi_rad: 0.01 * x,
+        measured_phi_rad: measured,
+        measurement_age_s: measured.map(|_| 0.033),
+        error_rad: measured.map(|m| 0.01 * x - m),
+        phase_rad: 0.02 * x,
+        feedforward_phase_rad: 0.019 * x,
+        feedback_phase_rad: 0.001 * x,
+        integrator_rad: -0.002,
+        amplitude_v: 2000.0,
+        feedback: true,
+        new_sample: i.is_multiple_of(33),
+        feedback_lost: false,
+        rate_limited: i < 10,
+        band_hold: false,
+        snap: false,
+        outlier: i == 66,
+        crossing: false,
+    }
+}
+
 pub fn records_of_tick(i: u64) -> [Record; 8] {
     let lt = log_time(i);
     let (kind, detail) = event_parts(i);

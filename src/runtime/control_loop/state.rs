@@ -37,6 +37,12 @@ impl Logger<'_> {
         self.send(Record::event(log_time_ns, t_s, kind, detail));
     }
 
+    /// Whether the log writer failed (a write error or a full disk): one atomic load.
+    #[inline]
+    pub(super) fn failed(&self) -> bool {
+        self.sender.is_some_and(LogSender::writer_failed)
+    }
+
     /// A backend `fault` event (no channel).
     #[inline]
     pub(super) fn backend_fault(&self, log_time_ns: u64, t_s: f64, kind: ErrorKind) {
@@ -145,6 +151,8 @@ pub(super) struct LoopState<'a> {
     pub(super) ramp_in_logged: bool,
     /// Waveform phase of the previous tick (a snap's phase is interpolated from it).
     pub(super) prev_phase: f64,
+    /// The servo stopped the run for lost feedback (silence in ms).
+    pub(super) feedback_abort: Option<f64>,
 }
 
 impl<'a> LoopState<'a> {
@@ -182,12 +190,15 @@ impl<'a> LoopState<'a> {
                 clamped_ticks: [0; 3],
                 slew_limited_ticks: [0; 3],
                 nonfinite_commands: 0,
+                log_failed: false,
+                servo: None,
             },
             stats,
             chain: ChainTally::default(),
             stop_requested: false,
             ramp_in_logged: false,
             prev_phase: phase0_rad,
+            feedback_abort: None,
         };
         let lt = state.log_time.at(clock.now_ns(), 0);
         state
