@@ -8,11 +8,13 @@
 //! - [`calibration`]: high voltage ↔ amplifier input ↔ DAC code, per channel;
 //! - [`canopen`]: the CiA 301 / CiA 401 subset, one file per service;
 //! - [`peer`]: the far end's state machines (CANopen module, SLCAN adapter, serial bridge);
+//! - [`readback`]: echoed output codes compared with the recent history of sent ones;
 //! - [`serial_frame`]: the binary protocol of the serial D/A bridge (`docs/serial-protocol.md`);
 //! - [`slcan`]: the Lawicel ASCII protocol of serial-line CAN adapters, both directions.
 
 pub mod calibration;
 pub mod canopen;
 pub mod peer;
+pub mod readback;
 pub mod serial_frame;
 pub mod slcan;

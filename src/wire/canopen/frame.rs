@@ -14,6 +14,8 @@ pub const COB_NMT: u16 = 0x000;
 pub const COB_SYNC: u16 = 0x080;
 /// Base COB-ID of TPDO1 (feedback sent by `hil-sim`).
 pub const COB_TPDO1: u16 = 0x180;
+/// Base COB-ID of TPDO2 (the module's readback of the outputs it applied, when mapped).
+pub const COB_TPDO2: u16 = 0x280;
 /// Base COB-ID of RPDO2 (the three analog outputs).
 pub const COB_RPDO2: u16 = 0x300;
 /// Base COB-ID of SDO responses (server → client).
@@ -114,7 +116,8 @@ impl NodeId {
         self.0
     }
 
-    pub(super) fn cob(self, base: u16) -> u16 {
+    /// The COB-ID `base + node` of a node-addressed service.
+    pub fn cob(self, base: u16) -> u16 {
         base + u16::from(self.0)
     }
 }

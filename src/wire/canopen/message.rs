@@ -3,10 +3,10 @@
 
 use super::sdo::{decode_sdo_request, sdo_frame};
 use super::{
-    COB_HEARTBEAT, COB_NMT, COB_RPDO2, COB_SDO_RX, COB_SDO_TX, COB_SYNC, COB_TPDO1, CanFrame,
-    CanOpenError, FeedbackCodes, NmtCommand, NmtState, NodeId, SdoDownload, SdoRequest,
-    SdoResponse, decode_sdo_response, encode_heartbeat, encode_nmt, encode_rpdo2, encode_sync,
-    encode_tpdo1_feedback,
+    COB_EMCY, COB_HEARTBEAT, COB_NMT, COB_RPDO2, COB_SDO_RX, COB_SDO_TX, COB_SYNC, COB_TPDO1,
+    COB_TPDO2, CanFrame, CanOpenError, Emcy, FeedbackCodes, NmtCommand, NmtState, NodeId,
+    SdoDownload, SdoRequest, SdoResponse, decode_sdo_response, encode_emcy, encode_heartbeat,
+    encode_nmt, encode_rpdo2, encode_sync, encode_tpdo1_feedback, encode_tpdo2_readback,
 };
 
 /// Every frame classified by [`decode`].
@@ -59,7 +59,21 @@ pub enum CanOpenMessage {
         /// Wire codes.
         codes: FeedbackCodes,
     },
-    /// Anything else (EMCY, other PDOs, node id 0 on node-addressed COB-IDs...).
+    /// TPDO2: the output codes the module applied (readback).
+    Tpdo2Readback {
+        /// Producing node.
+        node: NodeId,
+        /// INTEGER16 codes, channel 1..3, as applied.
+        codes: [i16; 3],
+    },
+    /// Emergency (EMCY) from a node.
+    Emcy {
+        /// Producing node.
+        node: NodeId,
+        /// Code, error register, manufacturer field.
+        emcy: Emcy,
+    },
+    /// Anything else (other PDOs, node id 0 on node-addressed COB-IDs...).
     Unknown(CanFrame),
 }
 
@@ -87,6 +101,8 @@ impl CanOpenMessage {
             },
             CanOpenMessage::SdoResponse { node, response } => response.encode(node),
             CanOpenMessage::Tpdo1Feedback { node, codes } => encode_tpdo1_feedback(node, codes),
+            CanOpenMessage::Tpdo2Readback { node, codes } => encode_tpdo2_readback(node, codes),
+            CanOpenMessage::Emcy { node, emcy } => encode_emcy(node, emcy),
             CanOpenMessage::Unknown(f) => f,
         }
     }
@@ -106,7 +122,8 @@ fn expect_len(frame: &CanFrame, expected: u8) -> Result<(), CanOpenError> {
 
 /// Classifies any frame, for the controller side and the `hil-sim` side alike.
 ///
-/// Frames on COB-IDs this codec does not use are [`CanOpenMessage::Unknown`].
+/// Frames on COB-IDs this codec does not use are [`CanOpenMessage::Unknown`]. EMCY
+/// (0x080 + node) must have 8 bytes, TPDO2 (0x280 + node) 6.
 ///
 /// # Errors
 /// A frame on a known COB-ID whose length or content the protocol forbids:
@@ -164,6 +181,22 @@ pub fn decode(frame: &CanFrame) -> Result<CanOpenMessage, CanOpenError> {
                 codes: FeedbackCodes::from_bytes([d[0], d[1], d[2], d[3], d[4], d[5]]),
             })
         }
+        COB_TPDO2 => {
+            expect_len(frame, 6)?;
+            let codes = [
+                i16::from_le_bytes([d[0], d[1]]),
+                i16::from_le_bytes([d[2], d[3]]),
+                i16::from_le_bytes([d[4], d[5]]),
+            ];
+            Ok(CanOpenMessage::Tpdo2Readback { node, codes })
+        }
+        COB_EMCY => {
+            expect_len(frame, 8)?;
+            Ok(CanOpenMessage::Emcy {
+                node,
+                emcy: Emcy::from_bytes(d),
+            })
+        }
         COB_SDO_RX => Ok(CanOpenMessage::SdoRequest {
             node,
             request: decode_sdo_request(node, frame)?,
@@ -209,9 +242,18 @@ mod tests {
                 ..
             })
         ));
-        // EMCY and node 0 on a PDO COB-ID are not ours.
-        let emcy = CanFrame::new(0x081, &[0; 8]).unwrap();
-        assert_eq!(decode(&emcy), Ok(CanOpenMessage::Unknown(emcy)));
+        // EMCY is decoded (8 bytes, CiA 301); node 0 on a PDO COB-ID is not ours.
+        let emcy = CanFrame::new(0x081, &[0x30, 0x81, 0x11, 0, 0, 0, 0, 0]).unwrap();
+        assert!(matches!(
+            decode(&emcy),
+            Ok(CanOpenMessage::Emcy { emcy, .. }) if emcy.code == 0x8130 && emcy.register == 0x11
+        ));
+        assert!(matches!(
+            decode(&CanFrame::new(0x081, &[0; 7]).unwrap()),
+            Err(CanOpenError::WrongLength { expected: 8, got: 7, .. })
+        ));
+        let other = CanFrame::new(0x381, &[0; 8]).unwrap();
+        assert_eq!(decode(&other), Ok(CanOpenMessage::Unknown(other)));
         let p0 = CanFrame::new(0x300, &[0; 6]).unwrap();
         assert_eq!(decode(&p0), Ok(CanOpenMessage::Unknown(p0)));
         assert_eq!(

@@ -12,7 +12,9 @@
 //! |-----------------|-------------------------------|----------------------------------------|
 //! | `0x000`         | NMT command                   | `[command, node]` (node 0 = all nodes) |
 //! | `0x080`         | SYNC                          | empty (or a 1-byte counter)            |
+//! | `0x080 + node`  | EMCY                          | code u16, register u8, 5 bytes (see [`Emcy`]) |
 //! | `0x180 + node`  | TPDO1: measured state (hil-sim) | θ u16, φ i16, w_A i16, LE (see [`FeedbackCodes`]) |
+//! | `0x280 + node`  | TPDO2: readback of 0x6411 sub 1..3 as applied | three INTEGER16 |
 //! | `0x300 + node`  | RPDO2: object 0x6411 sub 1..3 | three INTEGER16, little-endian         |
 //! | `0x580 + node`  | SDO server → client           | 8 bytes                                |
 //! | `0x600 + node`  | SDO client → server           | 8 bytes                                |
@@ -30,9 +32,18 @@
 //! [`startup_sdos`] produces the expedited downloads that make the module fail safe by
 //! itself: 0x6444 sub 1..3 (analog output error value, INTEGER32 = the DAC code for 0 V),
 //! then 0x6443 sub 1..3 (analog output error mode, UNSIGNED8 = 1: apply the error value),
-//! then 0x1016 sub 1 (consumer heartbeat time: the module watches the controller's heartbeat
-//! and enters its error state when it stops).
+//! 0x1029 sub 1 = 0 (a communication error puts it in pre-operational, where it ignores
+//! RPDOs until NMT start), optionally the TPDO2 readback mapping of 0x6411 sub 1..3, 0x1017
+//! (its own heartbeat, which the controller consumes), then 0x1016 sub 1 (consumer
+//! heartbeat time: the module watches the controller's heartbeat and enters its error state
+//! when it stops).
+//!
+//! # Supervision
+//!
+//! [`ModuleWatch`] is the controller's side of the module's heartbeat, boot-up and EMCY;
+//! [`crate::wire::readback`] compares TPDO2 with what was sent.
 
+mod emcy;
 mod error;
 mod frame;
 mod heartbeat;
@@ -41,11 +52,16 @@ mod nmt;
 mod pdo;
 mod sdo;
 mod startup;
+mod supervision;
 
+pub use emcy::{
+    COB_EMCY, EMCY_BUS_OFF_RECOVERED, EMCY_GENERIC, EMCY_HEARTBEAT, EMCY_NO_ERROR, Emcy,
+    emcy_code_description, encode_emcy,
+};
 pub use error::{CanOpenError, ProtocolViolation};
 pub use frame::{
-    COB_HEARTBEAT, COB_NMT, COB_RPDO2, COB_SDO_RX, COB_SDO_TX, COB_SYNC, COB_TPDO1, CanFrame,
-    MAX_STANDARD_ID, NodeId,
+    COB_HEARTBEAT, COB_NMT, COB_RPDO2, COB_SDO_RX, COB_SDO_TX, COB_SYNC, COB_TPDO1, COB_TPDO2,
+    CanFrame, MAX_STANDARD_ID, NodeId,
 };
 pub use heartbeat::encode_heartbeat;
 pub use message::{CanOpenMessage, decode};
@@ -53,11 +69,13 @@ pub use nmt::{NmtCommand, NmtState, encode_nmt};
 pub use pdo::{
     Feedback, FeedbackCodes, OBJ_ANALOG_OUTPUT_16, PHI_RAD_PER_LSB, QuantisedFeedback,
     THETA_RAD_PER_LSB, W_A_M_PER_LSB, encode_rpdo2, encode_sync, encode_tpdo1_feedback,
+    encode_tpdo2_readback,
 };
 pub use sdo::{
-    SDO_ABORT, SDO_DOWNLOAD_RESPONSE, SdoData, SdoDownload, SdoRequest, SdoResponse,
+    SDO_ABORT, SDO_ABORT_CODES, SDO_DOWNLOAD_RESPONSE, SdoData, SdoDownload, SdoRequest, SdoResponse,
     abort_code_description, decode_sdo_response,
 };
+pub use supervision::{ModuleTrip, ModuleWatch};
 pub use startup::{
     OBJ_ANALOG_OUTPUT_ERROR_MODE, OBJ_ANALOG_OUTPUT_ERROR_VALUE, OBJ_CONSUMER_HEARTBEAT_TIME,
     STARTUP_SDO_COUNT, StartupConfig, startup_sdos,

@@ -1,8 +1,8 @@
 //! Process data: RPDO2 (the three analog outputs, object 0x6411), the SYNC that may follow
-//! it, and TPDO1 carrying the measured state back (the same scaling as the serial
-//! protocol's FEEDBACK frame).
+//! it, TPDO1 carrying the measured state back (the same scaling as the serial protocol's
+//! FEEDBACK frame) and TPDO2, the module's readback of the output codes it applied.
 
-use super::{COB_RPDO2, COB_SYNC, COB_TPDO1, CanFrame, CanOpenError, NodeId};
+use super::{COB_RPDO2, COB_SYNC, COB_TPDO1, COB_TPDO2, CanFrame, CanOpenError, NodeId};
 
 /// CiA 401 object: analog output, INTEGER16, sub 1..3 (our three channels).
 pub const OBJ_ANALOG_OUTPUT_16: u16 = 0x6411;
@@ -19,6 +19,17 @@ pub fn encode_rpdo2(node: NodeId, codes: [i16; 3]) -> CanFrame {
         d[2 * i..2 * i + 2].copy_from_slice(&c.to_le_bytes());
     }
     CanFrame::from_parts(node.cob(COB_RPDO2), d, 6)
+}
+
+/// TPDO2 frame (COB 0x280 + node): the codes the module applied to 0x6411 sub 1..3, as
+/// INTEGER16 little-endian — the same layout as RPDO2 (the readback mapping that
+/// [`startup_sdos`](super::startup_sdos) configures: 0x1A01 = 0x6411 sub 1..3, 16 bits each).
+pub fn encode_tpdo2_readback(node: NodeId, codes: [i16; 3]) -> CanFrame {
+    let mut d = [0u8; 8];
+    for (i, c) in codes.iter().enumerate() {
+        d[2 * i..2 * i + 2].copy_from_slice(&c.to_le_bytes());
+    }
+    CanFrame::from_parts(node.cob(COB_TPDO2), d, 6)
 }
 
 /// Resolution of the wrapped angle θ on the wire: one u16 is a full turn, 2π/65536 rad.
@@ -159,6 +170,20 @@ mod tests {
             decode(&f),
             Ok(CanOpenMessage::Rpdo2 {
                 node: n(1),
+                codes: [1, -1, 0x1234]
+            })
+        );
+    }
+
+    #[test]
+    fn tpdo2_readback_layout() {
+        let f = encode_tpdo2_readback(n(2), [1, -1, 0x1234]);
+        assert_eq!(f.id(), 0x282);
+        assert_eq!(f.data(), &[0x01, 0x00, 0xFF, 0xFF, 0x34, 0x12]);
+        assert_eq!(
+            decode(&f),
+            Ok(CanOpenMessage::Tpdo2Readback {
+                node: n(2),
                 codes: [1, -1, 0x1234]
             })
         );

@@ -8,33 +8,72 @@ pub const SDO_DOWNLOAD_RESPONSE: u8 = 0x60;
 /// SDO command byte: abort transfer (either direction).
 pub const SDO_ABORT: u8 = 0x80;
 
-/// Text for the common CiA 301 SDO abort codes (`"unknown abort code"` otherwise).
+/// The SDO abort codes of CiA 301 (v4.2, table 22) and their meaning.
+pub const SDO_ABORT_CODES: [(u32, &str); 31] = [
+    (0x0503_0000, "toggle bit not alternated"),
+    (0x0504_0000, "SDO protocol timed out"),
+    (0x0504_0001, "command specifier not valid or unknown"),
+    (0x0504_0002, "invalid block size (block mode only)"),
+    (0x0504_0003, "invalid sequence number (block mode only)"),
+    (0x0504_0004, "CRC error (block mode only)"),
+    (0x0504_0005, "out of memory"),
+    (0x0601_0000, "unsupported access to an object"),
+    (0x0601_0001, "attempt to read a write-only object"),
+    (0x0601_0002, "attempt to write a read-only object"),
+    (0x0602_0000, "object does not exist in the object dictionary"),
+    (0x0604_0041, "object cannot be mapped to the PDO"),
+    (
+        0x0604_0042,
+        "the number and length of the objects to be mapped would exceed the PDO length",
+    ),
+    (0x0604_0043, "general parameter incompatibility"),
+    (0x0604_0047, "general internal incompatibility in the device"),
+    (0x0606_0000, "access failed due to a hardware error"),
+    (
+        0x0607_0010,
+        "data type does not match, length of service parameter does not match",
+    ),
+    (
+        0x0607_0012,
+        "data type does not match, length of service parameter too high",
+    ),
+    (
+        0x0607_0013,
+        "data type does not match, length of service parameter too low",
+    ),
+    (0x0609_0011, "subindex does not exist"),
+    (0x0609_0030, "invalid value for parameter"),
+    (0x0609_0031, "value of parameter written too high"),
+    (0x0609_0032, "value of parameter written too low"),
+    (0x0609_0036, "maximum value is less than minimum value"),
+    (0x060A_0023, "resource not available: SDO connection"),
+    (0x0800_0000, "general error"),
+    (
+        0x0800_0020,
+        "data cannot be transferred or stored to the application",
+    ),
+    (
+        0x0800_0021,
+        "data cannot be transferred because of local control",
+    ),
+    (
+        0x0800_0022,
+        "data cannot be transferred because of the present device state",
+    ),
+    (
+        0x0800_0023,
+        "object dictionary dynamic generation failed or no object dictionary is present",
+    ),
+    (0x0800_0024, "no data available"),
+];
+
+/// The meaning of a CiA 301 SDO abort code ([`SDO_ABORT_CODES`]; `"unknown abort code"`
+/// otherwise).
 pub fn abort_code_description(code: u32) -> &'static str {
-    match code {
-        0x0503_0000 => "toggle bit not alternated",
-        0x0504_0000 => "SDO protocol timed out",
-        0x0504_0001 => "command specifier not valid or unknown",
-        0x0504_0005 => "out of memory",
-        0x0601_0000 => "unsupported access to an object",
-        0x0601_0001 => "attempt to read a write-only object",
-        0x0601_0002 => "attempt to write a read-only object",
-        0x0602_0000 => "object does not exist in the object dictionary",
-        0x0604_0041 => "object cannot be mapped to the PDO",
-        0x0604_0043 => "general parameter incompatibility",
-        0x0606_0000 => "access failed due to a hardware error",
-        0x0607_0010 => "data type does not match, length of service parameter does not match",
-        0x0607_0012 => "data type does not match, length of service parameter too high",
-        0x0607_0013 => "data type does not match, length of service parameter too low",
-        0x0609_0011 => "subindex does not exist",
-        0x0609_0030 => "invalid value for parameter",
-        0x0609_0031 => "value of parameter written too high",
-        0x0609_0032 => "value of parameter written too low",
-        0x0800_0000 => "general error",
-        0x0800_0020 => "data cannot be transferred or stored to the application",
-        0x0800_0021 => "data cannot be transferred because of local control",
-        0x0800_0022 => "data cannot be transferred because of the present device state",
-        _ => "unknown abort code",
-    }
+    SDO_ABORT_CODES
+        .iter()
+        .find(|(c, _)| *c == code)
+        .map_or("unknown abort code", |(_, text)| text)
 }
 
 /// Data of an expedited SDO download: 1 to 4 bytes, little-endian as CiA 301 wants.
@@ -353,6 +392,18 @@ mod tests {
     use super::*;
     use crate::wire::canopen::test_node as n;
     use crate::wire::canopen::{CanOpenMessage, decode};
+
+    #[test]
+    fn abort_code_table() {
+        assert_eq!(
+            abort_code_description(0x0604_0041),
+            "object cannot be mapped to the PDO"
+        );
+        assert_eq!(abort_code_description(0x0800_0024), "no data available");
+        assert_eq!(abort_code_description(0x1234_5678), "unknown abort code");
+        // Sorted and unique: every code has one meaning.
+        assert!(SDO_ABORT_CODES.windows(2).all(|w| w[0].0 < w[1].0));
+    }
 
     #[test]
     fn sdo_download_commands() {
