@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use precess::backend::link::can::{self, CanOpenParams, CanSettings};
 use precess::backend::transport::CanLink;
 use precess::backend::transport::SocketCanLink;
-use precess::backend::{DacBackend, ErrorKind, Telemetry};
+use precess::backend::{DacBackend, ErrorKind, RecoveryPoll, Telemetry, TripCause};
 use precess::config::CalibrationConfig;
 use precess::config::calibration_from;
 use precess::wire::canopen::{FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback};
@@ -61,7 +61,11 @@ impl Module {
                         e.lock().unwrap().push((Instant::now(), ev));
                     }
                 }
-                if let Some(ev) = m.poll(t0.elapsed().as_nanos() as u64) {
+                let p = m.poll(t0.elapsed().as_nanos() as u64);
+                for f in p.frames() {
+                    link.send(&f).unwrap();
+                }
+                if let Some(ev) = p.event {
                     e.lock().unwrap().push((Instant::now(), ev));
                 }
                 if m.state() == NmtState::Operational && t0.elapsed() >= next_fb {
@@ -103,6 +107,7 @@ fn settings(node: NodeId) -> CanSettings {
             node,
             heartbeat_ms: 50,
             sync: true,
+            readback: true,
             calibration: cal(),
             armed: true,
         },
@@ -117,20 +122,26 @@ fn vcan_startup_pdos_feedback_and_heartbeat_loss() {
     std::thread::sleep(Duration::from_millis(50));
     let mut b = can::open(&settings(node)).expect("start-up against the module");
 
-    // Start-up: 7 SDOs acknowledged, then NMT start.
+    // Start-up: every SDO of the list acknowledged (readback mapping included), then NMT
+    // start.
     let ev = module.events();
     let sdos = ev
         .iter()
         .filter(|(_, e)| matches!(e, PeerEvent::Sdo { accepted: true, .. }))
         .count();
-    assert_eq!(sdos, 7, "{ev:?}");
+    assert_eq!(
+        sdos,
+        precess::wire::canopen::STARTUP_SDO_COUNT + precess::wire::canopen::READBACK_SDO_COUNT,
+        "{ev:?}"
+    );
     assert!(
         ev.iter()
             .any(|(_, e)| matches!(e, PeerEvent::Nmt(precess::wire::canopen::NmtCommand::Start))),
         "{ev:?}"
     );
 
-    // RPDO2: the quantised codes arrive; TPDO1 feedback comes back.
+    // RPDO2: the quantised codes arrive (and are echoed: no readback trip); TPDO1 feedback
+    // comes back.
     let volts = [750.0, -100.0, 1499.0];
     let want = cal().volts_to_codes(volts).map(|c| c.code);
     let mut measured = 0;
@@ -143,20 +154,22 @@ fn vcan_startup_pdos_feedback_and_heartbeat_loss() {
         std::thread::sleep(Duration::from_millis(1));
     }
     std::thread::sleep(Duration::from_millis(20));
-    let got: Vec<[i32; 3]> = module
-        .events()
-        .iter()
-        .filter_map(|(_, e)| match e {
-            PeerEvent::Codes { codes, .. } => Some(*codes),
-            _ => None,
-        })
-        .collect();
+    let codes = |ev: &[(Instant, PeerEvent)]| -> Vec<(Instant, [i32; 3])> {
+        ev.iter()
+            .filter_map(|(t, e)| match e {
+                PeerEvent::Codes { codes, .. } => Some((*t, *codes)),
+                _ => None,
+            })
+            .collect()
+    };
+    let got = codes(&module.events());
     assert!(got.len() > 100, "{} RPDO2 frames", got.len());
-    assert_eq!(*got.last().unwrap(), want);
+    assert_eq!(got.last().unwrap().1, want);
     assert!(measured >= 5, "{measured} feedback samples");
 
     // Heartbeat loss: the tick stops writing, the backend stops its heartbeat (gated on tick
-    // liveness), the module trips after 2 × 50 ms and outputs the 0 V codes.
+    // liveness), the module trips after 2 × 50 ms, outputs the 0 V codes and goes
+    // pre-operational (0x1029 = 0).
     let t_stop = Instant::now();
     std::thread::sleep(Duration::from_millis(600));
     let trip = module
@@ -178,23 +191,51 @@ fn vcan_startup_pdos_feedback_and_heartbeat_loss() {
         trip.0 - t_stop
     );
 
-    // The tick comes back: heartbeat resumes, the module recovers; safe_state puts 0 V.
-    for tick in 300..400 {
-        b.write_volts(tick, volts).unwrap();
+    // The tick comes back: the backend reports the trip (its own stall, or the module's
+    // state / EMCY) instead of writing, so the module applies nothing until the start-up
+    // runs again.
+    let e = b.write_volts(300, volts).expect_err("a trip, not a write");
+    assert_eq!(e.kind, ErrorKind::Tripped, "{e}");
+    assert!(
+        matches!(
+            e.trip_cause(),
+            Some(TripCause::Stall | TripCause::ModuleState | TripCause::Emcy)
+        ),
+        "{e}"
+    );
+    b.safe_state().unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    let after_trip: Vec<_> = codes(&module.events())
+        .into_iter()
+        .filter(|(t, _)| *t > trip.0)
+        .collect();
+    assert!(
+        after_trip.is_empty(),
+        "applied after its trip: {after_trip:?}"
+    );
+
+    // Recovery: the start-up again, then output resumes (from the caller's 0 V ramp).
+    b.begin_recovery().unwrap();
+    let t0 = Instant::now();
+    loop {
+        match b.poll_recovery() {
+            RecoveryPoll::Ready => break,
+            RecoveryPoll::Pending => {
+                assert!(t0.elapsed() < Duration::from_secs(3), "recovery too slow");
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            RecoveryPoll::Failed(e) => panic!("recovery failed: {e}"),
+        }
+    }
+    for tick in 400..500 {
+        b.write_volts(tick, [0.0; 3]).unwrap();
         std::thread::sleep(Duration::from_millis(1));
     }
     b.safe_state().unwrap();
     std::thread::sleep(Duration::from_millis(20));
     let ev = module.events();
     assert!(ev.iter().any(|(_, e)| matches!(e, PeerEvent::Recovered)));
-    let last = ev
-        .iter()
-        .rev()
-        .find_map(|(_, e)| match e {
-            PeerEvent::Codes { codes, .. } => Some(*codes),
-            _ => None,
-        })
-        .unwrap();
+    let last = codes(&ev).last().unwrap().1;
     assert_eq!(last, [0, 0, 0]);
 }
 

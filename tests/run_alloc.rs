@@ -73,6 +73,7 @@ fn allocations_for(plateau_s: f64, fidelity: SimFidelity) -> (u64, u64) {
         blocking_log: false,
         scene_every_ticks: None,
         radius_m: 0.1225,
+        ..LoopSettings::new(1000, 1000.0)
     };
     let (stop, progress) = (StopSignal::new(), Progress::new());
     let mut clock = VirtualClock::new();

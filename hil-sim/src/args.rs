@@ -40,6 +40,11 @@ pub struct Args {
     /// Amplifier first-order lag time constant, ms (0: ideal amplifier).
     #[arg(long, default_value_t = 0.0)]
     pub lag_ms: f64,
+    /// Inject a fault (repeatable): reset@T, heartbeat_stop@T[:D], emcy@T, bus_off@T:D,
+    /// stall@T:D, drop=P%, corrupt=P%, delay=D, seed=N (T from the session's first frame;
+    /// docs/safety.md).
+    #[arg(long, value_name = "ITEM")]
+    pub fault: Vec<String>,
     /// The run configuration the controller uses (shell, calibration, CANopen settings).
     pub config: PathBuf,
 }

@@ -1,6 +1,7 @@
-//! hil-sim's own MCAP log (`--log FILE`): what it received (`/dac/write`), what the plant did
-//! (`/shell/state`, `/actuation/command` with the amplifier's target and output) and its
-//! events. Log times are Unix-epoch nanoseconds.
+//! hil-sim's own MCAP log (`--log FILE`): what it received (`/dac/write`), what it applied
+//! (`/far_end/applied`, one message per change: the controller's codes, its own safe state,
+//! a reset), what the plant did (`/shell/state`, `/actuation/command` with the amplifier's
+//! target and output) and its events. Log times are Unix-epoch nanoseconds.
 
 use std::path::Path;
 use std::time::{SystemTime, UNIX_EPOCH};
@@ -8,8 +9,8 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use precess::config::{BackendKind, Config};
 use precess::log::messages::EventKind;
 use precess::log::{
-    ActuationCommand, DacWrite, EventDetail, LogOptions, LogSender, LogWriter, Record, ShellState,
-    WriteResult,
+    ActuationCommand, DacWrite, EventDetail, FarEndApplied, LogOptions, LogSender, LogWriter,
+    Record, ShellState, WriteResult,
 };
 
 use crate::args::Failure;
@@ -39,8 +40,12 @@ impl SimLog {
                     .to_toml_string()
                     .map_err(|e| Failure::Runtime(e.to_string()))?;
                 let json = cfg.to_json().map_err(|e| Failure::Runtime(e.to_string()))?;
+                let options = LogOptions {
+                    far_end: true,
+                    ..LogOptions::default()
+                };
                 Some(
-                    LogWriter::create(p, LogOptions::default().with_config(toml, json))
+                    LogWriter::create(p, options.with_config(toml, json))
                         .map_err(|e| Failure::Runtime(format!("log {}: {e}", p.display())))?,
                 )
             }
@@ -94,6 +99,30 @@ impl SimLog {
                 },
             },
         ));
+    }
+
+    /// The output now applied (`/far_end/applied`).
+    pub fn applied(
+        &self,
+        now_ns: u64,
+        codes: [i32; 3],
+        volts: [f64; 3],
+        source: &str,
+        far_end_gap_ms: f64,
+    ) {
+        if self.log.is_none() {
+            return;
+        }
+        self.send(Record::FarEndApplied {
+            log_time_ns: self.epoch_ns + now_ns,
+            msg: FarEndApplied {
+                t_s: secs(now_ns),
+                codes,
+                volts,
+                source: source.to_owned(),
+                far_end_gap_ms,
+            },
+        });
     }
 
     /// The plant's state: the shell and the amplifier's target and output.

@@ -2,7 +2,8 @@
 //! wire (SPEC §6, §9).
 //!
 //! ```text
-//! hil-sim --pty | --serial PATH | --can IFACE [--protocol serial|slcan] [--log FILE] CONFIG
+//! hil-sim --pty | --serial PATH | --can IFACE [--protocol serial|slcan] [--log FILE]
+//!         [--fault ITEM]... CONFIG
 //! ```
 //!
 //! One thread, one `poll` loop ([`session`]): read the wire (≤ 1 ms, through the
@@ -11,7 +12,8 @@
 //! module, [`far_end`]), step amplifier + shell every millisecond of real time ([`plant`]),
 //! send the measured state back at `--feedback-hz`, apply the module's safe state when the
 //! controller's heartbeat / frames stop. Serves one controller after another until
-//! SIGINT/SIGTERM.
+//! SIGINT/SIGTERM. `--fault` injects the faults of [`fault`] (a schedule from each session's
+//! first frame, and rates).
 //!
 //! Standard output, one line each, flushed: the pseudo-terminal path first (`--pty`), then
 //! `session ...`, `safe_state reason=... since_last_ms=... volts=[...]`, `recovered`,
@@ -20,6 +22,7 @@
 
 mod args;
 mod far_end;
+mod fault;
 mod log;
 mod plant;
 mod port;
@@ -41,6 +44,7 @@ use far_end::FarEnd;
 use far_end::can::SocketCanEnd;
 use far_end::serial::SerialBridgeEnd;
 use far_end::slcan::SlcanEnd;
+use fault::{FaultPlan, Injector, Wire};
 use plant::Plant;
 use port::Port;
 use session::Session;
@@ -141,6 +145,14 @@ fn run(a: Args) -> Result<(), Failure> {
     });
     let (node_id, heartbeat_ms) = node_and_heartbeat(&cfg);
     let node = NodeId::new(node_id).map_err(|e| bad(e.to_string()))?;
+    let plan = FaultPlan::parse(&a.fault).map_err(|e| Failure::BadInput(e.to_string()))?;
+    let wire = match (&a.can, protocol) {
+        (Some(_), _) => Wire::Can,
+        (None, Protocol::Slcan) => Wire::Slcan,
+        (None, Protocol::Serial) => Wire::Serial,
+    };
+    plan.check(wire)
+        .map_err(|e| Failure::BadInput(e.to_string()))?;
 
     // SAFETY: the handler only stores to an atomic.
     unsafe {
@@ -152,7 +164,11 @@ fn run(a: Args) -> Result<(), Failure> {
     let (port, far) = open_wire(&a, &cfg, protocol, (node, heartbeat_ms), cal)?;
     let log = log::SimLog::open(a.log.as_deref(), &cfg)?;
     let plant = Plant::new(cal, shell, &act, cfg.sim_fidelity(), a.lag_ms);
-    let session = Session::new(port, far, plant, log);
+    let faults = !plan.is_empty();
+    let session = Session::new(port, far, plant, log, Injector::new(plan));
+    if faults {
+        session.event(EventKind::Info, format!("faults {}", a.fault.join(" ")));
+    }
     session.event(
         EventKind::Start,
         format!("hil-sim {protocol:?} node={node} heartbeat_ms={heartbeat_ms}"),

@@ -37,6 +37,8 @@ pub struct Actuator {
     pub envelope: Envelope,
     chain: SafetyChain,
     tick_rate_hz: f64,
+    /// After a recovery: the first tick of the ramp in from 0 V and its envelope.
+    resume: Option<(u64, Envelope)>,
 }
 
 impl Actuator {
@@ -48,6 +50,7 @@ impl Actuator {
             envelope,
             chain,
             tick_rate_hz,
+            resume: None,
         }
     }
 
@@ -66,7 +69,7 @@ impl Actuator {
     #[inline]
     pub fn command(&mut self, tick: u64) -> Command {
         let phase_rad = self.waveform.phase_rad(tick, self.tick_rate_hz);
-        let envelope = self.envelope.value(tick);
+        let envelope = self.envelope.value(tick) * self.resume_factor(tick);
         let v = self.waveform.volts_at_phase(phase_rad);
         let raw_v = [v[0] * envelope, v[1] * envelope, v[2] * envelope];
         let out = self.chain.process(raw_v);
@@ -76,6 +79,25 @@ impl Actuator {
             raw_v,
             out,
         }
+    }
+
+    /// The ramp in after a recovery at `tick`: 0 before its first tick, a raised cosine
+    /// from 0 to 1 over its length, 1 after (and without a recovery).
+    #[inline]
+    fn resume_factor(&self, tick: u64) -> f64 {
+        match self.resume {
+            Some((from, ramp)) => tick.checked_sub(from).map_or(0.0, |k| ramp.value(k)),
+            None => 1.0,
+        }
+    }
+
+    /// After a trip and a recovery: output restarts from 0 V at `tick` — the slew limiter
+    /// from 0 V ([`SafetyChain::force_zero`]) and the envelope multiplied by a raised-cosine
+    /// ramp in from 0 over `ramp_ticks` ticks — so the first value written is 0 V and none
+    /// steps by more than the slew limit allows.
+    pub fn restart_from_zero(&mut self, tick: u64, ramp_ticks: u64) {
+        self.chain.force_zero();
+        self.resume = Some((tick, Envelope::new(ramp_ticks, u64::MAX, 0)));
     }
 
     /// Starts the soft stop at `tick` (first signal).

@@ -9,18 +9,22 @@
 //! - [`sim`]: the UC model in-process (the embedded default);
 //! - [`factory`]: a backend from a validated config;
 //! - [`link`]: the hardware link drivers (`serial`, `slcan`, `can`) and their I/O thread;
-//! - [`transport`]: the serial port and the SocketCAN socket under them.
+//! - [`transport`]: the serial port and the SocketCAN socket under them;
+//! - [`trip`]: what a trip of the far end is ([`TripCause`]) and the recovery's progress.
 
 pub mod factory;
 pub mod link;
 pub mod sim;
 pub mod transport;
+pub mod trip;
 
 pub use factory::{FactoryError, HardwareOptions, open_backend, open_hardware};
 pub use link::HwBackend;
 pub use sim::SimBackend;
+pub use trip::{RecoveryPoll, Trip, TripCause};
 
 use std::fmt;
+use std::time::Duration;
 
 use crate::config::BackendKind;
 use crate::log::MeasuredSample;
@@ -39,6 +43,10 @@ pub enum ErrorKind {
     BusOff,
     /// The peer answered with something the protocol does not allow.
     Protocol,
+    /// The far end is, or may have been, in its safe state by itself, or no longer applies
+    /// what was sent: a [`Trip`] (its [`TripCause`] through [`BackendError::trip_cause`]).
+    /// The loop applies `[backend] on_trip`.
+    Tripped,
     /// Anything else.
     Other,
 }
@@ -51,6 +59,7 @@ impl ErrorKind {
             ErrorKind::Disconnected => "disconnected",
             ErrorKind::BusOff => "bus_off",
             ErrorKind::Protocol => "protocol",
+            ErrorKind::Tripped => "tripped",
             ErrorKind::Other => "other",
         }
     }
@@ -146,7 +155,10 @@ pub enum BackendNotice {
 ///
 /// Contract: `write_volts` receives voltages that already passed the safety chain (finite,
 /// inside the hard window). `safe_state` drives every channel to 0 V; it is called on stop,
-/// on signals and after errors, and must be safe to call more than once.
+/// on signals and after errors, and must be safe to call more than once. After a trip
+/// ([`ErrorKind::Tripped`]) the caller may [`begin_recovery`](Self::begin_recovery), must
+/// not write until [`poll_recovery`](Self::poll_recovery) says [`RecoveryPoll::Ready`], and
+/// must then resume from 0 V through a ramp.
 pub trait DacBackend {
     /// Which backend this is (the `backend` of `/dac/write`).
     fn kind(&self) -> BackendKind;
@@ -165,6 +177,33 @@ pub trait DacBackend {
     /// The next pending notice for the run's timeline (default: none).
     fn take_notice(&mut self) -> Option<BackendNotice> {
         None
+    }
+    /// How long the far end goes without the controller before it drops to 0 V by itself
+    /// (default `None`: no far end). A tick that finds its previous write older than this
+    /// treats it as a [`TripCause::Stall`] before writing anything.
+    fn far_end_watchdog(&self) -> Option<Duration> {
+        None
+    }
+    /// After a trip: starts re-running the start-up (non-blocking; the far end ends at
+    /// 0 V). Default: this backend cannot recover.
+    ///
+    /// # Errors
+    /// The backend cannot recover (or its I/O has stopped).
+    fn begin_recovery(&mut self) -> Result<(), BackendError> {
+        Err(BackendError::new(
+            ErrorKind::Other,
+            self.kind(),
+            "this backend cannot recover from a trip",
+        ))
+    }
+    /// Where the recovery begun by [`begin_recovery`](Self::begin_recovery) stands
+    /// (non-blocking).
+    fn poll_recovery(&mut self) -> RecoveryPoll {
+        RecoveryPoll::Failed(BackendError::new(
+            ErrorKind::Other,
+            self.kind(),
+            "this backend cannot recover from a trip",
+        ))
     }
 }
 
@@ -187,6 +226,15 @@ impl<T: DacBackend + ?Sized> DacBackend for &mut T {
     fn take_notice(&mut self) -> Option<BackendNotice> {
         (**self).take_notice()
     }
+    fn far_end_watchdog(&self) -> Option<Duration> {
+        (**self).far_end_watchdog()
+    }
+    fn begin_recovery(&mut self) -> Result<(), BackendError> {
+        (**self).begin_recovery()
+    }
+    fn poll_recovery(&mut self) -> RecoveryPoll {
+        (**self).poll_recovery()
+    }
 }
 
 impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
@@ -207,6 +255,15 @@ impl<T: DacBackend + ?Sized> DacBackend for Box<T> {
     }
     fn take_notice(&mut self) -> Option<BackendNotice> {
         (**self).take_notice()
+    }
+    fn far_end_watchdog(&self) -> Option<Duration> {
+        (**self).far_end_watchdog()
+    }
+    fn begin_recovery(&mut self) -> Result<(), BackendError> {
+        (**self).begin_recovery()
+    }
+    fn poll_recovery(&mut self) -> RecoveryPoll {
+        (**self).poll_recovery()
     }
 }
 

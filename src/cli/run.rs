@@ -208,11 +208,19 @@ pub fn run(a: RunArgs) -> CliResult {
             error,
             safe_state_ok,
         } => Err(CliError::failure(format!(
-            "backend fault: {error}; safe state {}",
+            "backend fault: {error}; safe state {}{}",
             if safe_state_ok {
                 "reached (0 V)"
             } else {
                 "NOT confirmed"
+            },
+            if report.recoveries > 0 {
+                format!(
+                    "; after {} recoveries (backend.max_recoveries = {})",
+                    report.recoveries, cfg.backend.max_recoveries
+                )
+            } else {
+                String::new()
             }
         ))),
     }
@@ -225,9 +233,14 @@ fn print_report(r: &LoopReport, log: &Path, written: u64, dropped: u64, wall: Du
         LoopExit::Fault { .. } => "FAULT".to_owned(),
     };
     let t = &r.timing;
+    let trips = if r.trips > 0 {
+        format!("{} trips, {} recoveries; ", r.trips, r.recoveries)
+    } else {
+        String::new()
+    };
     eprintln!(
         "run {how}: {} ticks in {:.3} s wall; lateness p50 {:.1} µs p99 {:.1} µs max {:.1} µs; {} overruns, {} skipped; \
-         {} snaps; clamped ticks {:?}; last output {:?} V; log {} ({} records, {} dropped)",
+         {trips}{} snaps; clamped ticks {:?}; last output {:?} V; log {} ({} records, {} dropped)",
         t.ticks,
         wall.as_secs_f64(),
         t.lateness_us.p50,

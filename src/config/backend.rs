@@ -42,13 +42,46 @@ impl fmt::Display for BackendKind {
     }
 }
 
+/// `[backend] on_trip`: what a run does when the far end trips (is, or may have been, at
+/// 0 V by itself: docs/safety.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OnTrip {
+    /// Safe state, a `fault` event naming the trip, exit 1 (default).
+    #[default]
+    Stop,
+    /// Safe state, re-run the backend's start-up, ramp in from 0 V over
+    /// `waveform.ramp_in_s`, a `recovered` event; at most `backend.max_recoveries` times,
+    /// then as `stop`.
+    Recover,
+}
+
+/// Default of `[backend] max_recoveries`.
+pub const DEFAULT_MAX_RECOVERIES: u32 = 3;
+/// Largest `[backend] max_recoveries` accepted.
+pub const MAX_RECOVERIES_LIMIT: u32 = 100;
+
+fn default_max_recoveries() -> u32 {
+    DEFAULT_MAX_RECOVERIES
+}
+
+fn default_true() -> bool {
+    true
+}
+
 /// `[backend]`. After validation the subtable of the selected hardware kind is `Some`
 /// (defaults filled in), and hardware kinds have a `calibration`.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BackendConfig {
     /// The backend (default sim).
     pub kind: BackendKind,
+    /// What a trip of the far end does (default stop).
+    pub on_trip: OnTrip,
+    /// With `on_trip = "recover"`: recoveries allowed in one run, 0..=100 (default 3); the
+    /// next trip stops the run.
+    #[serde(default = "default_max_recoveries")]
+    pub max_recoveries: u32,
     /// `[backend.can]`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub can: Option<CanConfig>,
@@ -61,6 +94,20 @@ pub struct BackendConfig {
     /// `[backend.calibration]`: required by the hardware kinds.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub calibration: Option<CalibrationConfig>,
+}
+
+impl Default for BackendConfig {
+    fn default() -> Self {
+        Self {
+            kind: BackendKind::default(),
+            on_trip: OnTrip::default(),
+            max_recoveries: DEFAULT_MAX_RECOVERIES,
+            can: None,
+            slcan: None,
+            serial: None,
+            calibration: None,
+        }
+    }
 }
 
 /// The CANopen settings shared by `[backend.can]` and `[backend.slcan]` (same key names).
@@ -93,6 +140,10 @@ pub struct CanConfig {
     pub sync: bool,
     /// Bit rate, bit/s (default 500 000; informational for SocketCAN).
     pub bitrate: u32,
+    /// Map the module's TPDO2 to the outputs it applied and compare with what was sent
+    /// (default true; false for a module that cannot map 0x6411 into a TPDO).
+    #[serde(default = "default_true")]
+    pub readback: bool,
 }
 
 impl Default for CanConfig {
@@ -103,6 +154,7 @@ impl Default for CanConfig {
             heartbeat_ms: 100,
             sync: false,
             bitrate: 500_000,
+            readback: true,
         }
     }
 }
@@ -133,6 +185,11 @@ pub struct SlcanConfig {
     pub node_id: u8,
     /// Heartbeat period, ms (default 100).
     pub heartbeat_ms: u32,
+    /// Map the module's TPDO2 to the outputs it applied and compare with what was sent
+    /// (default true; false for a module that cannot map 0x6411 into a TPDO: then a frame
+    /// corrupted on the serial line goes unnoticed, docs/safety.md).
+    #[serde(default = "default_true")]
+    pub readback: bool,
 }
 
 impl Default for SlcanConfig {
@@ -143,6 +200,7 @@ impl Default for SlcanConfig {
             bitrate: 500_000,
             node_id: 1,
             heartbeat_ms: 100,
+            readback: true,
         }
     }
 }

@@ -37,7 +37,8 @@ use crate::actuation::{
 
 pub use backend::{
     BackendConfig, BackendKind, CAN_BITRATES, CalibrationConfig, CanConfig, CanOpenSettings,
-    SerialConfig, SlcanConfig, calibration_from,
+    DEFAULT_MAX_RECOVERIES, MAX_RECOVERIES_LIMIT, OnTrip, SerialConfig, SlcanConfig,
+    calibration_from,
 };
 pub use error::ConfigError;
 pub use source::{EmbeddedResolver, FsResolver, IncludeResolver, Provenance};

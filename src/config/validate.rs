@@ -2,7 +2,7 @@
 
 use std::fmt::Display;
 
-use super::{BackendKind, CAN_BITRATES, Config, ConfigError};
+use super::{BackendKind, CAN_BITRATES, Config, ConfigError, MAX_RECOVERIES_LIMIT};
 use crate::actuation::{HARD_MAX_V, Limits};
 
 /// `x` is finite and in `[lo, hi]`.
@@ -199,6 +199,12 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
             "must lie in [300, 4000000] baud",
         )
     };
+    k.check(
+        b.max_recoveries <= MAX_RECOVERIES_LIMIT,
+        "backend.max_recoveries",
+        b.max_recoveries,
+        &format!("must lie in 0..={MAX_RECOVERIES_LIMIT}"),
+    )?;
     if let Some(can) = &b.can {
         k.check(
             !can.interface.is_empty(),

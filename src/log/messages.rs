@@ -30,6 +30,8 @@ pub mod topics {
     pub const LOG: &str = "/log";
     /// [`SceneUpdate`](crate::log::SceneUpdate): opt-in 3D mesh of the shell.
     pub const SHELL_SCENE: &str = "/shell/scene";
+    /// [`FarEndApplied`](super::FarEndApplied): hil-sim's applied outputs (opt-in).
+    pub const FAR_END_APPLIED: &str = "/far_end/applied";
 }
 
 /// A message type bound to one topic, with the schema name registered for it.
@@ -79,6 +81,8 @@ pub enum WriteResult {
     Other,
     /// Not armed: the backend wrote 0 V instead of the command.
     Disarmed,
+    /// The far end tripped (is, or may have been, at 0 V by itself): nothing was sent.
+    Tripped,
 }
 
 impl From<ErrorKind> for WriteResult {
@@ -88,6 +92,7 @@ impl From<ErrorKind> for WriteResult {
             ErrorKind::Disconnected => WriteResult::Disconnected,
             ErrorKind::BusOff => WriteResult::BusOff,
             ErrorKind::Protocol => WriteResult::Protocol,
+            ErrorKind::Tripped => WriteResult::Tripped,
             ErrorKind::Other => WriteResult::Other,
         }
     }
@@ -211,8 +216,11 @@ pub enum EventKind {
     Clamp,
     /// A channel was slew-rate limited.
     Slew,
-    /// A fault (non-finite command, backend error).
+    /// A fault (non-finite command, backend error, a trip of the far end).
     Fault,
+    /// After a trip: the far end was started again and output resumes, ramping in from
+    /// 0 V (`on_trip = "recover"`); the detail counts the recoveries so far.
+    Recovered,
     /// The run stopped.
     Stop,
     /// The safe state was applied (`hil-sim`, backend).
@@ -237,6 +245,7 @@ impl EventKind {
             EventKind::Clamp => "clamp",
             EventKind::Slew => "slew",
             EventKind::Fault => "fault",
+            EventKind::Recovered => "recovered",
             EventKind::Stop => "stop",
             EventKind::SafeState => "safe_state",
             EventKind::DroppedRecords => "dropped_records",
@@ -250,6 +259,25 @@ impl std::fmt::Display for EventKind {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.as_str())
     }
+}
+
+/// hil-sim's `/far_end/applied`: the output the far end applied, one message per change
+/// (a controller's codes, its own safe state, a reset).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct FarEndApplied {
+    /// Time since hil-sim started, seconds.
+    pub t_s: f64,
+    /// The DAC codes now applied, per channel.
+    pub codes: [i32; 3],
+    /// The high voltages the amplifier now drives (after its window clamp), volts.
+    pub volts: [f64; 3],
+    /// Why they changed: `controller` (codes received), or the far end's own
+    /// `heartbeat_timeout`, `watchdog`, `commanded`, `reset`, `bus_off`.
+    pub source: String,
+    /// The longest gap between two passes of hil-sim's own loop over the last 100 ms, ms:
+    /// how long the far end itself may have stalled (a catch-up after its stall is no step
+    /// of the controller's).
+    pub far_end_gap_ms: f64,
 }
 
 /// `/events`: one entry of the run's timeline.
@@ -304,4 +332,9 @@ topic_message!(
 );
 topic_message!(LoopTiming, topics::LOOP_TIMING, "precess.LoopTiming");
 topic_message!(Event, topics::EVENTS, "precess.Event");
+topic_message!(
+    FarEndApplied,
+    topics::FAR_END_APPLIED,
+    "precess.FarEndApplied"
+);
 topic_message!(LogLine, topics::LOG, "precess.LogLine");

@@ -33,8 +33,8 @@ mod writer;
 
 pub use error::LogError;
 pub use messages::{
-    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, MeasuredSample,
-    ShellMeasured, ShellState, TopicMessage, WriteResult, topics,
+    ActuationCommand, DacWrite, Event, EventKind, FarEndApplied, LogLine, LoopTiming,
+    MeasuredSample, ShellMeasured, ShellState, TopicMessage, WriteResult, topics,
 };
 pub use read::{LogReader, ReadStatus, Stamped};
 pub use record::{EventDetail, EventRecord, FaultReason, Record};

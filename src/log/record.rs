@@ -12,10 +12,11 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::messages::{
-    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, ShellMeasured, ShellState,
+    ActuationCommand, DacWrite, Event, EventKind, FarEndApplied, LogLine, LoopTiming,
+    ShellMeasured, ShellState,
 };
 use super::scene::SceneUpdate;
-use crate::backend::ErrorKind;
+use crate::backend::{BackendError, ErrorKind, TripCause};
 
 /// Why a fault was raised.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
@@ -33,6 +34,28 @@ pub enum FaultReason {
     BackendProtocol,
     /// Any other backend failure.
     BackendOther,
+    /// The far end tripped (cause unknown).
+    BackendTripped,
+    /// Trip: the controller stalled for about the far end's watchdog.
+    TripStall,
+    /// Trip: the far end's watchdog tripped.
+    TripFarEndWatchdog,
+    /// Trip: the far end reports its safe state.
+    TripFarEndSafe,
+    /// Trip: the far end was reset.
+    TripFarEndReset,
+    /// Trip: the module is not operational.
+    TripModuleState,
+    /// Trip: the module's heartbeat stopped.
+    TripModuleHeartbeatLost,
+    /// Trip: the module sent an EMCY.
+    TripEmcy,
+    /// Trip: the module's readback differs from what was sent.
+    TripReadbackMismatch,
+    /// Trip: the module's readback stopped.
+    TripReadbackLost,
+    /// `on_trip = "recover"`, but `max_recoveries` were used up: the run stops.
+    RecoveriesExhausted,
 }
 
 impl FaultReason {
@@ -45,6 +68,39 @@ impl FaultReason {
             FaultReason::BackendBusOff => "backend_bus_off",
             FaultReason::BackendProtocol => "backend_protocol",
             FaultReason::BackendOther => "backend_other",
+            FaultReason::BackendTripped => "backend_tripped",
+            FaultReason::TripStall => "trip_stall",
+            FaultReason::TripFarEndWatchdog => "trip_far_end_watchdog",
+            FaultReason::TripFarEndSafe => "trip_far_end_safe",
+            FaultReason::TripFarEndReset => "trip_far_end_reset",
+            FaultReason::TripModuleState => "trip_module_state",
+            FaultReason::TripModuleHeartbeatLost => "trip_module_heartbeat_lost",
+            FaultReason::TripEmcy => "trip_emcy",
+            FaultReason::TripReadbackMismatch => "trip_readback_mismatch",
+            FaultReason::TripReadbackLost => "trip_readback_lost",
+            FaultReason::RecoveriesExhausted => "recoveries_exhausted",
+        }
+    }
+
+    /// The reason for a backend error: its trip cause when it is a trip, else its kind.
+    pub fn from_error(e: &BackendError) -> Self {
+        e.trip_cause()
+            .map_or(FaultReason::from(e.kind), FaultReason::from)
+    }
+}
+
+impl From<TripCause> for FaultReason {
+    fn from(cause: TripCause) -> Self {
+        match cause {
+            TripCause::Stall => FaultReason::TripStall,
+            TripCause::FarEndWatchdog => FaultReason::TripFarEndWatchdog,
+            TripCause::FarEndSafe => FaultReason::TripFarEndSafe,
+            TripCause::FarEndReset => FaultReason::TripFarEndReset,
+            TripCause::ModuleState => FaultReason::TripModuleState,
+            TripCause::ModuleHeartbeatLost => FaultReason::TripModuleHeartbeatLost,
+            TripCause::Emcy => FaultReason::TripEmcy,
+            TripCause::ReadbackMismatch => FaultReason::TripReadbackMismatch,
+            TripCause::ReadbackLost => FaultReason::TripReadbackLost,
         }
     }
 }
@@ -56,6 +112,7 @@ impl From<ErrorKind> for FaultReason {
             ErrorKind::Disconnected => FaultReason::BackendDisconnected,
             ErrorKind::BusOff => FaultReason::BackendBusOff,
             ErrorKind::Protocol => FaultReason::BackendProtocol,
+            ErrorKind::Tripped => FaultReason::BackendTripped,
             ErrorKind::Other => FaultReason::BackendOther,
         }
     }
@@ -238,6 +295,14 @@ pub enum Record {
         /// Disk radius L, m.
         radius_m: f64,
     },
+    /// `/far_end/applied` (hil-sim; ignored unless the writer was created with
+    /// `far_end: true`).
+    FarEndApplied {
+        /// MCAP log time, ns.
+        log_time_ns: u64,
+        /// The message.
+        msg: FarEndApplied,
+    },
     /// `/shell/scene` (boxed; ignored unless the writer was created with `scene: true`).
     Scene {
         /// MCAP log time, ns.
@@ -259,6 +324,7 @@ impl Record {
             | Record::Event { log_time_ns, .. }
             | Record::Log { log_time_ns, .. }
             | Record::Scene { log_time_ns, .. }
+            | Record::FarEndApplied { log_time_ns, .. }
             | Record::ShellShape { log_time_ns, .. } => *log_time_ns,
         }
     }
@@ -275,6 +341,7 @@ impl Record {
             Record::Event { .. } => topics::EVENTS,
             Record::Log { .. } => topics::LOG,
             Record::Scene { .. } | Record::ShellShape { .. } => topics::SHELL_SCENE,
+            Record::FarEndApplied { .. } => topics::FAR_END_APPLIED,
         }
     }
 
@@ -287,6 +354,7 @@ impl Record {
             Record::ShellMeasured { msg, .. } => Some(msg.t_s),
             Record::Event { msg, .. } => Some(msg.t_s),
             Record::Log { msg, .. } => Some(msg.t_s),
+            Record::FarEndApplied { msg, .. } => Some(msg.t_s),
             Record::LoopTiming { .. } | Record::Scene { .. } | Record::ShellShape { .. } => None,
         }
     }

@@ -89,6 +89,8 @@ pub struct RunSummary {
     pub events: BTreeMap<String, u64>,
     /// Every fault event.
     pub faults: Vec<FaultEntry>,
+    /// Recoveries after trips (`recovered` events, `on_trip = "recover"`).
+    pub recoveries: u64,
     /// Records the writer dropped (the largest `dropped_records` count).
     pub dropped_records: u64,
     /// The last `/actuation/command` output voltages, volts: a clean run ends at 0 V.
@@ -342,6 +344,7 @@ impl Accumulator {
             slew_limited_ticks: self.slew,
             snaps: self.snap_events.max(self.snap_states),
             dropped_records: self.dropped,
+            recoveries: self.events.get("recovered").copied().unwrap_or(0),
             last_out_v: self.last_out_v,
             last_command_t_s: self.last_command_t_s,
             undecodable: self.undecodable,
@@ -434,6 +437,13 @@ impl fmt::Display for RunSummary {
                     self.faults.len() - MAX_FAULT_LINES
                 )?;
             }
+        }
+        if self.recoveries > 0 {
+            writeln!(
+                f,
+                "recoveries   {} (after trips, from 0 V)",
+                self.recoveries
+            )?;
         }
         writeln!(f, "dropped      {} records", self.dropped_records)?;
         if self.undecodable > 0 {

@@ -15,8 +15,8 @@ use mcap::{Compression, WriteOptions};
 
 use super::error::LogError;
 use super::messages::{
-    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, ShellMeasured, ShellState,
-    TopicMessage,
+    ActuationCommand, DacWrite, Event, EventKind, FarEndApplied, LogLine, LoopTiming,
+    ShellMeasured, ShellState, TopicMessage,
 };
 use super::record::{EventDetail, EventRecord, Record};
 use super::scene::SceneUpdate;
@@ -37,6 +37,9 @@ pub struct LogOptions {
     pub chunk_size: u64,
     /// Register the opt-in `/shell/scene` channel; scene records are ignored otherwise.
     pub scene: bool,
+    /// Register hil-sim's opt-in `/far_end/applied` channel; its records are ignored
+    /// otherwise.
+    pub far_end: bool,
     /// Content of the `config` metadata record, written at creation (e.g. keys `toml` and
     /// `json` holding the validated configuration).
     pub metadata: BTreeMap<String, String>,
@@ -49,6 +52,7 @@ impl Default for LogOptions {
             flush_interval: Duration::from_secs(1),
             chunk_size: 1024 * 1024,
             scene: false,
+            far_end: false,
             metadata: BTreeMap::new(),
         }
     }
@@ -205,7 +209,7 @@ impl Drop for LogWriter {
 }
 
 /// Index of each topic's channel in [`FileState::channels`].
-const N_TOPICS: usize = 8;
+const N_TOPICS: usize = 9;
 
 /// Mesh resolution of `/shell/scene`: rings × sectors around the centre.
 const SCENE_RINGS: usize = 12;
@@ -221,6 +225,7 @@ fn topic_index(rec: &Record) -> usize {
         Record::Event { .. } => 5,
         Record::Log { .. } => 6,
         Record::Scene { .. } | Record::ShellShape { .. } => 7,
+        Record::FarEndApplied { .. } => 8,
     }
 }
 
@@ -228,7 +233,7 @@ fn topic_index(rec: &Record) -> usize {
 struct FileState {
     mcap: mcap::Writer<BufWriter<File>>,
     path: PathBuf,
-    /// Channel id per topic index (`None`: scene channel not enabled).
+    /// Channel id per topic index (`None`: an opt-in channel not enabled).
     channels: [Option<u16>; N_TOPICS],
     sequences: [u32; N_TOPICS],
     /// Reused JSON buffer.
@@ -294,6 +299,9 @@ impl FileState {
         if options.scene {
             channels[7] = Some(register::<SceneUpdate>(&mut mcap, path)?);
         }
+        if options.far_end {
+            channels[8] = Some(register::<FarEndApplied>(&mut mcap, path)?);
+        }
         mcap.write_metadata(&Metadata {
             name: CONFIG_METADATA_NAME.to_owned(),
             metadata: options.metadata.clone(),
@@ -337,6 +345,7 @@ impl FileState {
             Record::Event { msg, .. } => serde_json::to_writer(buf, &msg.to_event()),
             Record::Log { msg, .. } => serde_json::to_writer(buf, msg),
             Record::Scene { msg, .. } => serde_json::to_writer(buf, msg.as_ref()),
+            Record::FarEndApplied { msg, .. } => serde_json::to_writer(buf, msg),
             Record::ShellShape {
                 log_time_ns,
                 k_per_m,

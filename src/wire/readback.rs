@@ -151,7 +151,10 @@ mod tests {
     #[test]
     fn echoes_in_flight_match_the_history() {
         let mut m = ReadbackMonitor::new(300);
-        for (i, c) in [[10, 20, 30], [15, 25, 35], [20, 30, 40]].iter().enumerate() {
+        for (i, c) in [[10, 20, 30], [15, 25, 35], [20, 30, 40]]
+            .iter()
+            .enumerate()
+        {
             m.on_sent(*c, i as u64 * MS);
         }
         // The first echo is of the oldest frame; off by one code is tolerated.

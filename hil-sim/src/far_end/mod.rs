@@ -38,26 +38,40 @@ impl Outbox {
     }
 }
 
+/// Whether a frame from the controller is lost on its way (fault injection).
+pub type Lose<'a> = &'a mut dyn FnMut() -> bool;
+
 /// One protocol's far end: fed what the port received, with the time in nanoseconds since
 /// hil-sim started; it answers into an [`Outbox`].
 pub trait FarEnd {
     /// The controller backend that talks to this far end (the `backend` of `/dac/write`).
     fn kind(&self) -> BackendKind;
-    /// Bytes received on a byte port (a far end on a CAN port gets none).
-    fn on_bytes(&mut self, _bytes: &[u8], _now_ns: u64, _out: &mut Outbox) {}
+    /// Bytes received on a byte port (a far end on a CAN port gets none); `lose` says for
+    /// each frame whether it is lost.
+    fn on_bytes(&mut self, _bytes: &[u8], _now_ns: u64, _lose: Lose<'_>, _out: &mut Outbox) {}
     /// A frame received on a CAN port (a far end on a byte port gets none).
-    fn on_frame(&mut self, _frame: &CanFrame, _now_ns: u64, _out: &mut Outbox) {}
+    fn on_frame(&mut self, _frame: &CanFrame, _now_ns: u64, _lose: Lose<'_>, _out: &mut Outbox) {}
     /// The line has been quiet for a while: drop what cannot complete.
     fn on_idle(&mut self, _now_ns: u64, _out: &mut Outbox) {}
-    /// Runs the watchdog (the heartbeat consumer, the bridge's frame timeout).
-    fn poll(&mut self, now_ns: u64) -> Option<PeerEvent>;
+    /// Runs the timers: the watchdog (the heartbeat consumer, the bridge's frame timeout)
+    /// and, when `talk` (a controller is there to hear it), the far end's own heartbeat and
+    /// emergencies.
+    fn poll(&mut self, now_ns: u64, talk: bool, out: &mut Outbox);
     /// Sends the measured state (TPDO1 or a FEEDBACK frame).
     fn feedback(&mut self, codes: FeedbackCodes, out: &mut Outbox);
     /// The DAC codes output now.
     fn codes(&self) -> [i32; 3];
     /// Whether the controller has brought this far end into its running state (CANopen:
-    /// operational; SLCAN: the channel open too; the serial bridge: always).
+    /// operational; SLCAN: the channel open too; the serial bridge: initialised).
     fn running(&self) -> bool;
+    /// Fault: a power-on reset (its boot-up message, if any, into `out`).
+    fn reset(&mut self, out: &mut Outbox);
+    /// Fault: stops or resumes the far end's own heartbeat.
+    fn set_heartbeat(&mut self, on: bool);
+    /// Fault: an emergency message (CANopen only).
+    fn emcy(&mut self, _code: u16, _out: &mut Outbox) {}
+    /// Fault: the module goes bus-off (`true`: error state, deaf and mute) or comes back.
+    fn set_bus_off(&mut self, _on: bool, _out: &mut Outbox) {}
 }
 
 /// A frame for a CANopen module: its answer (to be sent by the caller in its own framing),

@@ -4,10 +4,11 @@
 use precess::config::BackendKind;
 use precess::wire::calibration::Calibration;
 use precess::wire::canopen::FeedbackCodes;
-use precess::wire::peer::{PeerEvent, SerialBridge};
+use precess::wire::peer::SerialBridge;
 use precess::wire::serial_frame::{SerialFrameDecoder, SerialMessage};
 
-use super::{FarEnd, Outbox};
+use super::can::reset_event;
+use super::{FarEnd, Lose, Outbox};
 
 /// The serial bridge of `docs/serial-protocol.md`.
 pub struct SerialBridgeEnd {
@@ -25,9 +26,11 @@ impl SerialBridgeEnd {
     }
 
     /// Handles every complete frame held by the decoder.
-    fn drain(&mut self, now_ns: u64, out: &mut Outbox) {
+    fn drain(&mut self, now_ns: u64, lose: Lose<'_>, out: &mut Outbox) {
         while let Some(r) = self.dec.next_frame() {
             match r {
+                // A lost frame never reaches the bridge (no answer: as if its CRC failed).
+                Ok(_) if lose() => {}
                 Ok(f) => {
                     let step = self.bridge.on_frame(&f, now_ns);
                     if let Some(reply) = step.reply {
@@ -49,9 +52,9 @@ impl FarEnd for SerialBridgeEnd {
         BackendKind::Serial
     }
 
-    fn on_bytes(&mut self, bytes: &[u8], now_ns: u64, out: &mut Outbox) {
+    fn on_bytes(&mut self, bytes: &[u8], now_ns: u64, lose: Lose<'_>, out: &mut Outbox) {
         self.dec.push(bytes);
-        self.drain(now_ns, out);
+        self.drain(now_ns, lose, out);
     }
 
     fn on_idle(&mut self, now_ns: u64, out: &mut Outbox) {
@@ -59,11 +62,18 @@ impl FarEnd for SerialBridgeEnd {
             out.bad += 1;
         }
         // Bytes behind a dropped stray SOF may hold complete frames.
-        self.drain(now_ns, out);
+        self.drain(now_ns, &mut || false, out);
     }
 
-    fn poll(&mut self, now_ns: u64) -> Option<PeerEvent> {
-        self.bridge.poll(now_ns)
+    fn poll(&mut self, now_ns: u64, talk: bool, out: &mut Outbox) {
+        if let Some(ev) = self.bridge.poll(now_ns) {
+            out.events.push((ev, self.bridge.codes()));
+        }
+        if let Some(hb) = self.bridge.heartbeat(now_ns)
+            && talk
+        {
+            out.bytes.extend_from_slice(hb.encode().as_bytes());
+        }
     }
 
     fn feedback(&mut self, codes: FeedbackCodes, out: &mut Outbox) {
@@ -76,6 +86,15 @@ impl FarEnd for SerialBridgeEnd {
     }
 
     fn running(&self) -> bool {
-        true
+        !self.bridge.is_safe()
+    }
+
+    fn reset(&mut self, out: &mut Outbox) {
+        self.bridge.reset();
+        out.events.push((reset_event(), self.bridge.codes()));
+    }
+
+    fn set_heartbeat(&mut self, on: bool) {
+        self.bridge.set_producing(on);
     }
 }

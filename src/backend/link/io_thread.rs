@@ -16,8 +16,16 @@
 //!   codes on the wire and waits (≤ [`SAFE_STATE_TIMEOUT`]) until the I/O thread confirms
 //!   (acknowledged where the protocol acknowledges).
 //!
-//! Errors: `Disconnected`, `Protocol`, `BusOff` and `Timeout` are latched by the I/O thread
-//! (the loop then goes to the safe state anyway); the next `write_volts` returns them.
+//! Errors: `Disconnected`, `Protocol`, `BusOff`, `Timeout` and trips (`Tripped`, with their
+//! [`TripCause`]) are latched by the I/O thread (the loop then goes to the safe state
+//! anyway); the next `write_volts` returns them. After a trip the loop may ask for a
+//! recovery: the I/O thread, which meanwhile sends nothing but the safe state, re-runs the
+//! start-up ([`IoLoop::startup`]) and, if it succeeds, clears the error and runs again.
+//!
+//! The I/O thread watches its own heartbeat ([`BeatWatch`]): a gap longer than
+//! [`stall_limit`] (the far end's watchdog) — the process stopped, the tick or
+//! the I/O thread starved — is a [`TripCause::Stall`] before anything else is sent, so no
+//! code ever goes out to a far end that may have dropped to 0 V in the meantime.
 
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -28,6 +36,7 @@ use std::time::{Duration, Instant};
 
 use crossbeam_queue::ArrayQueue;
 
+use crate::backend::trip::{RecoveryPoll, TripCause, stall_limit};
 use crate::backend::{BackendError, BackendNotice, DacBackend, DacWriteInfo, ErrorKind, Telemetry};
 use crate::config::BackendKind;
 use crate::log::MeasuredSample;
@@ -61,6 +70,7 @@ fn kind_code(kind: ErrorKind) -> u8 {
         ErrorKind::Disconnected => 2,
         ErrorKind::BusOff => 3,
         ErrorKind::Protocol => 4,
+        ErrorKind::Tripped => 6,
         _ => 5,
     }
 }
@@ -72,6 +82,7 @@ fn code_kind(code: u8) -> Option<ErrorKind> {
         2 => ErrorKind::Disconnected,
         3 => ErrorKind::BusOff,
         4 => ErrorKind::Protocol,
+        6 => ErrorKind::Tripped,
         _ => ErrorKind::Other,
     })
 }
@@ -85,6 +96,7 @@ pub struct Shared {
     /// Codes dropped because the queue was full (the oldest went).
     pub overwritten: AtomicU64,
     error: AtomicU8,
+    trip_cause: AtomicU8,
     error_text: Mutex<String>,
     /// Set by the tick side when the backend closes.
     pub stop: AtomicBool,
@@ -94,6 +106,12 @@ pub struct Shared {
     pub safe_req: AtomicU64,
     /// Safe-state requests completed by the I/O thread.
     pub safe_done: AtomicU64,
+    /// Recovery requests issued by the tick side.
+    pub recover_req: AtomicU64,
+    /// Recovery requests completed (the start-up succeeded).
+    pub recover_done: AtomicU64,
+    /// Recovery requests that failed (the start-up's error is latched).
+    pub recover_failed: AtomicU64,
     fb_seq: AtomicU64,
     fb: [AtomicU64; 3],
     /// Nanoseconds since `base` of the tick's last `write_volts` (0: none yet).
@@ -116,11 +134,15 @@ impl Shared {
             queue: ArrayQueue::new(QUEUE_CAPACITY),
             overwritten: AtomicU64::new(0),
             error: AtomicU8::new(0),
+            trip_cause: AtomicU8::new(0),
             error_text: Mutex::new(String::new()),
             stop: AtomicBool::new(false),
             exited: AtomicBool::new(false),
             safe_req: AtomicU64::new(0),
             safe_done: AtomicU64::new(0),
+            recover_req: AtomicU64::new(0),
+            recover_done: AtomicU64::new(0),
+            recover_failed: AtomicU64::new(0),
             fb_seq: AtomicU64::new(0),
             fb: [AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)],
             last_touch_ns: AtomicU64::new(0),
@@ -144,6 +166,36 @@ impl Shared {
         }
     }
 
+    /// Latches `e` (the first error wins), its trip cause too.
+    pub fn latch(&self, e: &BackendError) {
+        if self.error.load(Ordering::SeqCst) != 0 {
+            return;
+        }
+        let text = match e.source.downcast_ref::<crate::backend::Trip>() {
+            Some(t) => t.detail.clone(),
+            None => e.source.to_string(),
+        };
+        if let Some(c) = e.trip_cause() {
+            self.trip_cause.store(c.code(), Ordering::SeqCst);
+        }
+        self.fail(e.kind, text);
+    }
+
+    /// Clears the latched error (a recovery succeeded).
+    pub fn clear_error(&self) {
+        if let Ok(mut t) = self.error_text.lock() {
+            t.clear();
+        }
+        self.trip_cause.store(0, Ordering::SeqCst);
+        self.error.store(0, Ordering::SeqCst);
+    }
+
+    /// Replaces the latched error by `e` (a recovery failed: its error is the one to report).
+    pub fn replace_error(&self, e: &BackendError) {
+        self.clear_error();
+        self.latch(e);
+    }
+
     /// The latched error kind, if any.
     pub fn error_kind(&self) -> Option<ErrorKind> {
         code_kind(self.error.load(Ordering::SeqCst))
@@ -157,6 +209,11 @@ impl Shared {
             .try_lock()
             .map(|t| t.clone())
             .unwrap_or_else(|_| kind.as_str().to_owned());
+        if kind == ErrorKind::Tripped {
+            let cause = TripCause::from_code(self.trip_cause.load(Ordering::SeqCst))
+                .unwrap_or(TripCause::FarEndSafe);
+            return Some(BackendError::tripped(backend, cause, text));
+        }
         Some(BackendError::new(kind, backend, text))
     }
 
@@ -223,15 +280,17 @@ pub struct HwBackend {
     writes: u64,
     notices: VecDeque<BackendNotice>,
     fb_seen: u64,
+    watchdog: Duration,
 }
 
 impl HwBackend {
-    /// Wraps a started I/O thread. `notices` are handed to the loop first (start-up report).
+    /// Wraps a started I/O thread whose far end's watchdog is `watchdog`. `notices` are
+    /// handed to the loop first (start-up report).
     pub(crate) fn new(
         kind: BackendKind,
         shared: Arc<Shared>,
         thread: JoinHandle<()>,
-        cal: Calibration,
+        (cal, watchdog): (Calibration, Duration),
         armed: bool,
         notices: Vec<BackendNotice>,
     ) -> Self {
@@ -252,6 +311,7 @@ impl HwBackend {
             writes: 0,
             notices,
             fb_seen: 0,
+            watchdog,
         }
     }
 
@@ -382,6 +442,83 @@ impl DacBackend for HwBackend {
     fn take_notice(&mut self) -> Option<BackendNotice> {
         self.notices.pop_front()
     }
+
+    fn far_end_watchdog(&self) -> Option<Duration> {
+        Some(self.watchdog)
+    }
+
+    fn begin_recovery(&mut self) -> Result<(), BackendError> {
+        if self.shared.exited.load(Ordering::SeqCst) {
+            return Err(self.shared.error(self.kind).unwrap_or_else(|| {
+                BackendError::new(
+                    ErrorKind::Disconnected,
+                    self.kind,
+                    "the I/O thread has stopped",
+                )
+            }));
+        }
+        while self.shared.queue.pop().is_some() {}
+        self.shared.recover_req.fetch_add(1, Ordering::SeqCst);
+        Ok(())
+    }
+
+    fn poll_recovery(&mut self) -> RecoveryPoll {
+        let req = self.shared.recover_req.load(Ordering::SeqCst);
+        if self.shared.recover_done.load(Ordering::SeqCst) >= req {
+            return RecoveryPoll::Ready;
+        }
+        if self.shared.recover_failed.load(Ordering::SeqCst) >= req
+            || self.shared.exited.load(Ordering::SeqCst)
+        {
+            return RecoveryPoll::Failed(self.shared.error(self.kind).unwrap_or_else(|| {
+                BackendError::new(ErrorKind::Other, self.kind, "the recovery failed")
+            }));
+        }
+        RecoveryPoll::Pending
+    }
+}
+
+/// The I/O thread's watch on its own heartbeat: the time of the last one sent, and the
+/// longest gap the far end's watchdog tolerates ([`stall_limit`]).
+#[derive(Debug, Clone, Copy)]
+pub struct BeatWatch {
+    last: Instant,
+    limit: Duration,
+}
+
+impl BeatWatch {
+    /// A watch for a heartbeat period of `heartbeat_ms`, starting now.
+    pub fn new(heartbeat_ms: u32) -> Self {
+        Self {
+            last: Instant::now(),
+            limit: stall_limit(heartbeat_ms),
+        }
+    }
+
+    /// A heartbeat went out (or the count restarts: start-up) at `now`.
+    pub fn beat(&mut self, now: Instant) {
+        self.last = now;
+    }
+
+    /// The gap since the last heartbeat if it exceeds the limit at `now`.
+    pub fn overdue(&self, now: Instant) -> Option<Duration> {
+        let gap = now.saturating_duration_since(self.last);
+        (gap > self.limit).then_some(gap)
+    }
+
+    /// The stall trip for a gap found by [`overdue`](Self::overdue).
+    pub fn trip(&self, backend: BackendKind, gap: Duration) -> BackendError {
+        BackendError::tripped(
+            backend,
+            TripCause::Stall,
+            format!(
+                "no heartbeat sent for {} ms (limit {} ms: the far end's watchdog may have \
+                 tripped); nothing more is sent until the start-up is run again",
+                gap.as_millis(),
+                self.limit.as_millis()
+            ),
+        )
+    }
 }
 
 /// Heartbeat/deadline helper for I/O threads.
@@ -415,9 +552,10 @@ impl Every {
 
 /// What a backend's I/O thread runs: the start-up (the constructor waits for its result),
 /// then the running loop; after a latched error the degraded loop, which sends nothing but
-/// still tries the safe state (not when the link is gone).
+/// still tries the safe state (not when the link is gone) and runs the start-up again when
+/// the tick side asks for a recovery.
 pub(crate) trait IoLoop {
-    /// Brings the device up (handshake, start-up SDOs).
+    /// Brings the device up (handshake, start-up SDOs), ending with the 0 V codes out.
     fn startup(&mut self) -> Result<(), BackendError>;
     /// Runs until [`Shared::stop`]; an error ends it.
     fn run(&mut self) -> Result<(), BackendError>;
@@ -429,26 +567,50 @@ pub(crate) trait IoLoop {
     fn shared(&self) -> &Shared;
     /// The safe-state requests handled so far (compared with [`Shared::safe_req`]).
     fn safe_handled(&mut self) -> &mut u64;
+    /// The recovery requests handled so far (compared with [`Shared::recover_req`]).
+    fn recover_handled(&mut self) -> &mut u64;
 
     /// After a latched error: no more codes or heartbeats, but every safe-state request is
-    /// still tried, until [`Shared::stop`] or the link is gone.
-    fn degraded(&mut self) {
+    /// still tried, until [`Shared::stop`] or the link is gone (`false`), or a recovery
+    /// request whose start-up succeeded (`true`: the error is cleared, run again).
+    fn degraded(&mut self) -> bool {
         while !self.shared().stop.load(Ordering::SeqCst) {
             let req = self.shared().safe_req.load(Ordering::SeqCst);
             if req > *self.safe_handled() {
                 *self.safe_handled() = req;
                 match self.put_zero() {
                     Ok(()) => self.shared().safe_done.store(req, Ordering::SeqCst),
-                    Err(e) if e.kind == ErrorKind::Disconnected => return,
+                    Err(e) if e.kind == ErrorKind::Disconnected => return false,
                     Err(_) => {}
+                }
+            }
+            let rec = self.shared().recover_req.load(Ordering::SeqCst);
+            if rec > *self.recover_handled() {
+                *self.recover_handled() = rec;
+                while self.shared().queue.pop().is_some() {}
+                match self.startup() {
+                    Ok(()) => {
+                        self.shared().clear_error();
+                        self.shared().recover_done.store(rec, Ordering::SeqCst);
+                        return true;
+                    }
+                    Err(e) => {
+                        tracing::error!(target: "precess::backend", "recovery failed: {e}");
+                        self.shared().replace_error(&e);
+                        self.shared().recover_failed.store(rec, Ordering::SeqCst);
+                        if e.kind == ErrorKind::Disconnected {
+                            return false;
+                        }
+                    }
                 }
             }
             if let Err(e) = self.listen(Duration::from_millis(1))
                 && e.kind == ErrorKind::Disconnected
             {
-                return;
+                return false;
             }
         }
+        false
     }
 }
 
@@ -471,11 +633,13 @@ pub(crate) fn start_io<T: IoLoop>(
             let r = io.startup();
             let ok = r.is_ok();
             let _ = tx.send(r);
-            if ok && let Err(e) = io.run() {
-                let gone = e.kind == ErrorKind::Disconnected;
-                sh.fail(e.kind, e.source.to_string());
-                if !gone {
-                    io.degraded();
+            while ok && let Err(e) = io.run() {
+                if e.kind == ErrorKind::Tripped {
+                    tracing::warn!(target: "precess::backend", "{kind}: {e}");
+                }
+                sh.latch(&e);
+                if e.kind == ErrorKind::Disconnected || !io.degraded() {
+                    break;
                 }
             }
             sh.exited.store(true, Ordering::SeqCst);
@@ -505,7 +669,7 @@ impl HwBackend {
         kind: BackendKind,
         shared: Arc<Shared>,
         thread: JoinHandle<()>,
-        cal: Calibration,
+        (cal, watchdog): (Calibration, Duration),
         armed: bool,
         summary: &str,
     ) -> Self {
@@ -515,7 +679,7 @@ impl HwBackend {
             "{summary}; {}",
             text.trim_end().replace('\n', "; ")
         ));
-        Self::new(kind, shared, thread, cal, armed, vec![notice])
+        Self::new(kind, shared, thread, (cal, watchdog), armed, vec![notice])
     }
 }
 

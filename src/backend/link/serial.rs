@@ -9,26 +9,64 @@
 //! covered by the next ACK); a NACK is a `Protocol` error; no ACK for
 //! [`ack_timeout`] is a `Timeout`; the port vanishing is `Disconnected`. HEARTBEAT (active)
 //! every `heartbeat_ms` while the tick is alive. FEEDBACK frames become `/shell/measured`.
+//!
+//! Trips ([`TripCause`]): a NACK "watchdog tripped" (`far_end_watchdog`), a NACK "busy / not
+//! initialised" (`far_end_reset`: the bridge was reset), a SET acknowledged "safe" or the
+//! bridge's HEARTBEAT turning safe after it was active (`far_end_safe`), the I/O thread's
+//! own heartbeat gap ([`BeatWatch`], `stall`). Other NACKs stay `Protocol` errors. Recovery
+//! re-runs the start-up (ZERO, then HEARTBEAT active), the only sequence that clears the
+//! bridge's trip.
 
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use super::io_thread::{Every, HwBackend, IoLoop, Shared, TxCodes, WINDOW, ack_timeout, start_io};
+use super::io_thread::{
+    BeatWatch, Every, HwBackend, IoLoop, Shared, TxCodes, WINDOW, ack_timeout, start_io,
+};
 use crate::backend::transport::SerialIo;
-use crate::backend::{BackendError, ErrorKind};
+use crate::backend::trip::far_end_watchdog;
+use crate::backend::{BackendError, ErrorKind, TripCause};
 use crate::config::BackendKind;
 use crate::log::MeasuredSample;
 use crate::wire::calibration::{Calibration, Channel};
 use crate::wire::canopen::FeedbackCodes;
 use crate::wire::serial_frame::{
-    AckStatus, LinkState, SerialFrame, SerialFrameDecoder, SerialMessage,
+    AckStatus, LinkState, NackReason, SerialFrame, SerialFrameDecoder, SerialMessage,
 };
 
 const KIND: BackendKind = BackendKind::Serial;
 
-/// An ACK (status) or NACK (text) for a sequence number.
-type Answer = (u16, Result<AckStatus, String>);
+/// The bridge's answer to one sequence number.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Answer {
+    Ack(AckStatus),
+    Nack(NackReason),
+}
+
+impl Answer {
+    /// The error of a NACK for a SET or ZERO of `seq`: a trip where the reason says the
+    /// bridge is at 0 V by itself, else a protocol error.
+    fn nack_error(reason: NackReason, seq: u16) -> BackendError {
+        match reason {
+            NackReason::WatchdogTripped => BackendError::tripped(
+                KIND,
+                TripCause::FarEndWatchdog,
+                format!("NACK for seq {seq}: the bridge's watchdog tripped (it holds 0 V)"),
+            ),
+            NackReason::Busy => BackendError::tripped(
+                KIND,
+                TripCause::FarEndReset,
+                format!("NACK for seq {seq}: the bridge is not initialised (reset?); it holds 0 V"),
+            ),
+            other => BackendError::new(
+                ErrorKind::Protocol,
+                KIND,
+                format!("NACK for seq {seq}: {other:?}"),
+            ),
+        }
+    }
+}
 
 /// Settings of the serial backend (from `[backend.serial]`, `--port`, `--arm`).
 #[derive(Debug, Clone)]
@@ -67,8 +105,14 @@ pub fn open(s: &SerialSettings) -> Result<HwBackend, BackendError> {
         "serial bridge on {} answered the start-up handshake",
         s.port
     );
+    let watchdog = far_end_watchdog(s.heartbeat_ms);
     Ok(HwBackend::with_report(
-        KIND, shared, thread, cal, s.armed, &summary,
+        KIND,
+        shared,
+        thread,
+        (cal, watchdog),
+        s.armed,
+        &summary,
     ))
 }
 
@@ -83,6 +127,12 @@ struct Link {
     in_flight: Vec<(u16, Instant)>,
     last_rx: Instant,
     safe_handled: u64,
+    recover_handled: u64,
+    beats: BeatWatch,
+    /// The bridge's HEARTBEAT said active since the last start-up.
+    bridge_active_seen: bool,
+    /// The bridge's HEARTBEAT turned safe after it was active.
+    bridge_went_safe: bool,
 }
 
 impl Link {
@@ -99,6 +149,10 @@ impl Link {
             in_flight: Vec::with_capacity(WINDOW + 1),
             last_rx: Instant::now(),
             safe_handled: 0,
+            recover_handled: 0,
+            beats: BeatWatch::new(ms),
+            bridge_active_seen: false,
+            bridge_went_safe: false,
         }
     }
 
@@ -117,11 +171,13 @@ impl Link {
                 state: LinkState::Active,
             },
             seq,
-        )
+        )?;
+        self.beats.beat(Instant::now());
+        Ok(())
     }
 
     /// Reads and handles input for up to `timeout`; returns acknowledgements seen.
-    fn pump(&mut self, timeout: Duration) -> Result<Vec<Answer>, BackendError> {
+    fn pump(&mut self, timeout: Duration) -> Result<Vec<(u16, Answer)>, BackendError> {
         let mut buf = [0u8; 256];
         let n = self.io.recv(&mut buf, timeout)?;
         let mut acks = Vec::new();
@@ -138,13 +194,20 @@ impl Link {
         while let Some(r) = self.dec.next_frame() {
             match r {
                 Ok(f) => match f.message {
-                    SerialMessage::Ack { acked_seq, status } => acks.push((acked_seq, Ok(status))),
-                    SerialMessage::Nack { nacked_seq, reason } => acks.push((
-                        nacked_seq,
-                        Err(format!("NACK for seq {nacked_seq}: {reason:?}")),
-                    )),
+                    SerialMessage::Ack { acked_seq, status } => {
+                        acks.push((acked_seq, Answer::Ack(status)));
+                    }
+                    SerialMessage::Nack { nacked_seq, reason } => {
+                        acks.push((nacked_seq, Answer::Nack(reason)));
+                    }
                     SerialMessage::Feedback(codes) => self.feedback(codes),
-                    SerialMessage::Heartbeat { .. } => {}
+                    SerialMessage::Heartbeat { state } => match state {
+                        LinkState::Active => self.bridge_active_seen = true,
+                        LinkState::Safe if self.bridge_active_seen => {
+                            self.bridge_went_safe = true;
+                        }
+                        LinkState::Safe => {}
+                    },
                     SerialMessage::Set { .. } | SerialMessage::Zero => {
                         self.shared.bad_input.fetch_add(1, Ordering::Relaxed);
                     }
@@ -176,8 +239,12 @@ impl Link {
                 for (s, r) in self.pump(Duration::from_millis(2))? {
                     if s == seq {
                         return match r {
-                            Ok(_) => Ok(()),
-                            Err(t) => Err(BackendError::new(ErrorKind::Protocol, KIND, t)),
+                            Answer::Ack(_) => Ok(()),
+                            Answer::Nack(reason) => Err(BackendError::new(
+                                ErrorKind::Protocol,
+                                KIND,
+                                format!("NACK for ZERO seq {seq}: {reason:?}"),
+                            )),
                         };
                     }
                 }
@@ -197,9 +264,11 @@ impl Link {
 
 impl IoLoop for Link {
     fn startup(&mut self) -> Result<(), BackendError> {
+        self.in_flight.clear();
         self.zero_and_wait()?;
+        self.bridge_active_seen = false;
+        self.bridge_went_safe = false;
         self.heartbeat()?;
-        let _ = self.cal;
         Ok(())
     }
 
@@ -207,20 +276,35 @@ impl IoLoop for Link {
         let words = |cal: &Calibration, codes: [i32; 3]| {
             Channel::ALL.map(|ch| cal.channel(ch).code_to_word(codes[ch.index()]))
         };
+        self.beats.beat(Instant::now());
+        // After a commanded safe state the bridge holds 0 V on purpose: a heartbeat gap is
+        // then no hazard until codes come again.
+        let mut parked = false;
         while !self.shared.stop.load(Ordering::SeqCst) {
             let now = Instant::now();
+            if !parked && let Some(gap) = self.beats.overdue(now) {
+                return Err(self.beats.trip(KIND, gap));
+            }
             let req = self.shared.safe_req.load(Ordering::SeqCst);
             if req > self.safe_handled {
                 self.in_flight.clear();
                 self.zero_and_wait()?;
                 self.safe_handled = req;
                 self.shared.safe_done.store(req, Ordering::SeqCst);
+                parked = true;
                 continue;
             }
             while self.in_flight.len() < WINDOW {
                 let Some(TxCodes { seq, codes }) = self.shared.queue.pop() else {
                     break;
                 };
+                if parked {
+                    if let Some(gap) = self.beats.overdue(now) {
+                        return Err(self.beats.trip(KIND, gap));
+                    }
+                    parked = false;
+                    self.bridge_went_safe = false;
+                }
                 self.send(
                     SerialMessage::Set {
                         words: words(&self.cal, codes),
@@ -238,13 +322,29 @@ impl IoLoop for Link {
                 Duration::ZERO
             };
             for (seq, r) in self.pump(wait)? {
-                if let Err(t) = r {
-                    return Err(BackendError::new(ErrorKind::Protocol, KIND, t));
+                let Some(i) = self.in_flight.iter().position(|(s, _)| *s == seq) else {
+                    continue;
+                };
+                match r {
+                    Answer::Nack(reason) => return Err(Answer::nack_error(reason, seq)),
+                    Answer::Ack(AckStatus::SafeState) => {
+                        return Err(BackendError::tripped(
+                            KIND,
+                            TripCause::FarEndSafe,
+                            format!("SET seq {seq} acknowledged \"safe\": the bridge holds 0 V"),
+                        ));
+                    }
+                    Answer::Ack(_) => {}
                 }
-                if let Some(i) = self.in_flight.iter().position(|(s, _)| *s == seq) {
-                    self.in_flight.drain(..=i);
-                    self.shared.acks.fetch_add(1, Ordering::Relaxed);
-                }
+                self.in_flight.drain(..=i);
+                self.shared.acks.fetch_add(1, Ordering::Relaxed);
+            }
+            if self.bridge_went_safe && !parked {
+                return Err(BackendError::tripped(
+                    KIND,
+                    TripCause::FarEndSafe,
+                    "the bridge's HEARTBEAT says safe: it holds 0 V",
+                ));
             }
             if let Some((seq, t)) = self.in_flight.first()
                 && t.elapsed() > self.ack_timeout
@@ -276,5 +376,9 @@ impl IoLoop for Link {
 
     fn safe_handled(&mut self) -> &mut u64 {
         &mut self.safe_handled
+    }
+
+    fn recover_handled(&mut self) -> &mut u64 {
+        &mut self.recover_handled
     }
 }

@@ -8,7 +8,9 @@
 //!    `--duration` tick) starts the soft stop;
 //! 2. **chain**: waveform × envelope through the safety chain;
 //! 3. **write** with the retry policy: a `Timeout` is retried [`WRITE_RETRIES`] times within
-//!    the tick, any other error is a fault (safe state, end of the run);
+//!    the tick, a trip goes to the trip policy (`supervision.rs`: stop, or recover and ramp
+//!    in from 0 V), any other error is a fault (safe state, end of the run); a tick whose
+//!    previous write is older than the far end's watchdog writes nothing and trips;
 //! 4. **bookkeeping**: the chain's events (faults, clamp and slew edges, end of the ramp
 //!    in), the `/dac/write` record and the backend's notices, `/actuation/command`;
 //! 5. **telemetry**: `/shell/state` (and snaps, the scene) or `/shell/measured`;
@@ -27,6 +29,7 @@ mod phases;
 mod report;
 mod settings;
 mod state;
+mod supervision;
 #[cfg(test)]
 mod tests;
 
@@ -41,6 +44,7 @@ use super::{Clock, RuntimeError};
 pub use handles::{Progress, StopSignal};
 pub use report::{LoopExit, LoopReport};
 pub use settings::{LoopOptions, LoopSettings};
+pub use supervision::TripPolicy;
 
 /// How many times a `Timeout` write is retried within the tick before the safe state.
 pub const WRITE_RETRIES: u32 = 2;

@@ -1,5 +1,7 @@
-//! The steps of one tick, in order: signals → chain → write (with the retry policy) →
-//! bookkeeping (the chain's events, the write record, the command) → telemetry → timing.
+//! The steps of one tick, in order: signals → (recovering: wait for the backend) → chain →
+//! write (with the retry policy; not at all after a stall longer than the far end's
+//! watchdog) → bookkeeping (the chain's events, the write record, the command; a trip goes
+//! to [`super::supervision`]) → telemetry → timing.
 //!
 //! The time-critical part (signals, chain, write) comes first and does nothing else;
 //! events, records and statistics follow it (copper-rs's `process` / `postprocess`). Every
@@ -15,6 +17,7 @@ use crate::log::messages::{
 use crate::log::{EventDetail, Record};
 
 use super::state::{LoopState, Tick};
+use super::supervision::stall_error;
 use super::{LoopExit, Progress, StopSignal, WRITE_RETRIES};
 
 /// What the signals ask of this tick.
@@ -101,15 +104,41 @@ impl LoopState<'_> {
             SignalStep::RampOut => self.ramp_out(t, actuator, signals),
             SignalStep::Run => {}
         }
-        // 2. Chain, 3. write: the time-critical part.
+        // After a trip, with on_trip = "recover": nothing is written until the backend is
+        // started again.
+        if self.supervision.is_recovering() {
+            match self.recovering_tick(t, backend, actuator, (signals, stop_due)) {
+                ControlFlow::Break(exit) => return ControlFlow::Break(exit),
+                ControlFlow::Continue(false) => {
+                    self.timing(t);
+                    return ControlFlow::Continue(());
+                }
+                ControlFlow::Continue(true) => {}
+            }
+        }
+        // 2. Chain, 3. write: the time-critical part — unless the previous write is older
+        // than the far end's watchdog (a stall: the far end may be at 0 V by now).
         let cmd = actuator.command(t.tick);
-        let written = write_with_retry(backend, t.tick, cmd.out.out_v);
+        let watchdog = backend.far_end_watchdog();
+        let (written, attempted) = match self.supervision.stalled(watchdog, t.work_start) {
+            Some(gap) => (
+                Err(stall_error(backend, gap, watchdog.unwrap_or_default())),
+                false,
+            ),
+            None => (write_with_retry(backend, t.tick, cmd.out.out_v), true),
+        };
 
         // 4. Bookkeeping. The write record comes before a fault's safe state, which would
         // overwrite what the backend reports of the failed write.
         self.chain_events(t, &cmd, actuator);
-        self.log_write(backend, t, written.as_ref().err().map(|e| e.kind));
+        if attempted {
+            self.supervision.wrote(t.work_start);
+            self.log_write(backend, t, written.as_ref().err().map(|e| e.kind));
+        }
         if let Err(error) = written {
+            if error.kind == ErrorKind::Tripped {
+                return self.trip(t, backend, actuator, error);
+            }
             return ControlFlow::Break(self.fault(t, backend, error, cmd.out.out_v));
         }
         self.report.last_out_v = cmd.out.out_v;
@@ -239,7 +268,7 @@ impl LoopState<'_> {
         out_v: [f64; 3],
     ) -> LoopExit {
         let safe_state_ok = backend.safe_state().is_ok();
-        self.logger.backend_fault(t.log_time_ns, t.t_s, error.kind);
+        self.logger.backend_fault(t.log_time_ns, t.t_s, &error);
         self.report.last_tick = t.tick;
         self.report.last_out_v = if safe_state_ok { [0.0; 3] } else { out_v };
         LoopExit::Fault {

@@ -14,7 +14,8 @@ pub enum LoopExit {
         /// Signals received.
         signals: u32,
     },
-    /// A backend error after the retry policy; the safe state was attempted.
+    /// A backend error after the retry policy, or a trip that was not (or could no longer
+    /// be) recovered; the safe state was attempted.
     Fault {
         /// The error.
         error: BackendError,
@@ -54,4 +55,8 @@ pub struct LoopReport {
     pub slew_limited_ticks: [u64; 3],
     /// Non-finite commands replaced by 0 V.
     pub nonfinite_commands: u64,
+    /// Trips of the far end (backend reports and the tick's own stalls).
+    pub trips: u64,
+    /// Recoveries completed (`on_trip = "recover"`).
+    pub recoveries: u64,
 }

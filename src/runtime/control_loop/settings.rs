@@ -1,8 +1,10 @@
 //! The loop's settings: from the validated config and the run's options, in one place for
 //! `precess run` and the sweep.
 
+use crate::actuation::seconds_to_ticks;
 use crate::config::{Config, Overrun};
 
+use super::TripPolicy;
 use crate::runtime::OverrunPolicy;
 
 /// Loop settings (from the validated config and the command line): see
@@ -24,6 +26,8 @@ pub struct LoopSettings {
     pub scene_every_ticks: Option<u64>,
     /// Disk radius for the scene mesh, m.
     pub radius_m: f64,
+    /// What a trip of the far end does (`[backend] on_trip`, `max_recoveries`).
+    pub trip: TripPolicy,
 }
 
 /// How a run uses its config: the options of `precess run` (and the sweep's choices).
@@ -40,7 +44,7 @@ pub struct LoopOptions {
 
 impl LoopSettings {
     /// Settings with the defaults of a config without `[log] scene_hz`: skip, no scene, no
-    /// forced stop, a log that drops rather than waits.
+    /// forced stop, a log that drops rather than waits, `on_trip = "stop"`.
     pub fn new(rate_hz: u32, amplitude_v: f64) -> Self {
         Self {
             rate_hz,
@@ -50,6 +54,7 @@ impl LoopSettings {
             blocking_log: false,
             scene_every_ticks: None,
             radius_m: 0.0,
+            trip: TripPolicy::default(),
         }
     }
 
@@ -69,6 +74,11 @@ impl LoopSettings {
             scene_every_ticks: (options.scene && scene_hz > 0.0)
                 .then(|| ((f64::from(rate_hz) / scene_hz).round() as u64).max(1)),
             radius_m: cfg.shell.radius_m,
+            trip: TripPolicy {
+                on_trip: cfg.backend.on_trip,
+                max_recoveries: cfg.backend.max_recoveries,
+                resume_ramp_ticks: seconds_to_ticks(cfg.waveform.ramp_in_s, f64::from(rate_hz)),
+            },
         }
     }
 }

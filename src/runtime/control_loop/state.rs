@@ -4,13 +4,14 @@
 use std::time::Instant;
 
 use crate::actuation::ChainOutput;
-use crate::backend::{DacBackend, ErrorKind};
+use crate::backend::{BackendError, DacBackend};
 use crate::log::messages::EventKind;
 use crate::log::{EventDetail, FaultReason, LogSender, Record};
 use crate::runtime::{
     Clock, RuntimeError, TickDecision, TickSchedule, TimingStats, period_ns_for_rate,
 };
 
+use super::supervision::Supervision;
 use super::{LoopExit, LoopReport, LoopSettings};
 
 /// The log queue as the tick sees it: absent, dropping when full, or (virtual time)
@@ -37,12 +38,12 @@ impl Logger<'_> {
         self.send(Record::event(log_time_ns, t_s, kind, detail));
     }
 
-    /// A backend `fault` event (no channel).
+    /// A backend `fault` event (no channel): the trip's cause, or the error's kind.
     #[inline]
-    pub(super) fn backend_fault(&self, log_time_ns: u64, t_s: f64, kind: ErrorKind) {
+    pub(super) fn backend_fault(&self, log_time_ns: u64, t_s: f64, error: &BackendError) {
         let detail = EventDetail::Fault {
             channel: None,
-            reason: FaultReason::from(kind),
+            reason: FaultReason::from_error(error),
         };
         self.event(log_time_ns, t_s, EventKind::Fault, detail);
     }
@@ -145,6 +146,8 @@ pub(super) struct LoopState<'a> {
     pub(super) ramp_in_logged: bool,
     /// Waveform phase of the previous tick (a snap's phase is interpolated from it).
     pub(super) prev_phase: f64,
+    /// Trips, recovery, the tick's own stall.
+    pub(super) supervision: Supervision,
 }
 
 impl<'a> LoopState<'a> {
@@ -182,12 +185,15 @@ impl<'a> LoopState<'a> {
                 clamped_ticks: [0; 3],
                 slew_limited_ticks: [0; 3],
                 nonfinite_commands: 0,
+                trips: 0,
+                recoveries: 0,
             },
             stats,
             chain: ChainTally::default(),
             stop_requested: false,
             ramp_in_logged: false,
             prev_phase: phase0_rad,
+            supervision: Supervision::default(),
         };
         let lt = state.log_time.at(clock.now_ns(), 0);
         state
@@ -228,7 +234,7 @@ impl<'a> LoopState<'a> {
         if !matches!(self.report.exit, LoopExit::Fault { .. }) {
             if let Err(error) = backend.safe_state() {
                 let lt = self.log_time.at(clock.now_ns(), tick);
-                self.logger.backend_fault(lt, t_s, error.kind);
+                self.logger.backend_fault(lt, t_s, &error);
                 self.report.exit = LoopExit::Fault {
                     error,
                     safe_state_ok: false,
@@ -244,6 +250,8 @@ impl<'a> LoopState<'a> {
         self.report.clamped_ticks = chain.clamped_ticks;
         self.report.slew_limited_ticks = chain.slew_limited_ticks;
         self.report.nonfinite_commands = chain.nonfinite_commands;
+        self.report.trips = self.supervision.trips;
+        self.report.recoveries = self.supervision.recoveries;
         self.report.timing = self.stats.summary();
         self.report
     }

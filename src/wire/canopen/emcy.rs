@@ -136,6 +136,9 @@ mod tests {
         assert_eq!(emcy_code_description(0x3110), "voltage");
         assert_eq!(emcy_code_description(0x5030), "device hardware");
         assert_eq!(emcy_code_description(0xFF42), "device specific");
-        assert_eq!(emcy_code_description(0xA000), "unknown emergency error code");
+        assert_eq!(
+            emcy_code_description(0xA000),
+            "unknown emergency error code"
+        );
     }
 }

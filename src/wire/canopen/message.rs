@@ -250,7 +250,11 @@ mod tests {
         ));
         assert!(matches!(
             decode(&CanFrame::new(0x081, &[0; 7]).unwrap()),
-            Err(CanOpenError::WrongLength { expected: 8, got: 7, .. })
+            Err(CanOpenError::WrongLength {
+                expected: 8,
+                got: 7,
+                ..
+            })
         ));
         let other = CanFrame::new(0x381, &[0; 8]).unwrap();
         assert_eq!(decode(&other), Ok(CanOpenMessage::Unknown(other)));

@@ -72,14 +72,17 @@ pub use pdo::{
     encode_tpdo2_readback,
 };
 pub use sdo::{
-    SDO_ABORT, SDO_ABORT_CODES, SDO_DOWNLOAD_RESPONSE, SdoData, SdoDownload, SdoRequest, SdoResponse,
-    abort_code_description, decode_sdo_response,
+    SDO_ABORT, SDO_ABORT_CODES, SDO_DOWNLOAD_RESPONSE, SdoData, SdoDownload, SdoRequest,
+    SdoResponse, abort_code_description, decode_sdo_response,
+};
+pub use startup::{
+    COMM_ERROR_NO_CHANGE, COMM_ERROR_PRE_OPERATIONAL, COMM_ERROR_STOPPED,
+    OBJ_ANALOG_OUTPUT_ERROR_MODE, OBJ_ANALOG_OUTPUT_ERROR_VALUE, OBJ_CONSUMER_HEARTBEAT_TIME,
+    OBJ_ERROR_BEHAVIOUR, OBJ_PRODUCER_HEARTBEAT_TIME, OBJ_TPDO2_COMMUNICATION, OBJ_TPDO2_MAPPING,
+    PDO_COB_ID_INVALID, READBACK_SDO_COUNT, STARTUP_SDO_COUNT, StartupConfig,
+    TRANSMISSION_EVENT_DRIVEN, mapping_entry, startup_sdos,
 };
 pub use supervision::{ModuleTrip, ModuleWatch};
-pub use startup::{
-    OBJ_ANALOG_OUTPUT_ERROR_MODE, OBJ_ANALOG_OUTPUT_ERROR_VALUE, OBJ_CONSUMER_HEARTBEAT_TIME,
-    STARTUP_SDO_COUNT, StartupConfig, startup_sdos,
-};
 
 /// Node `id` (tests: a valid id).
 #[cfg(test)]

@@ -20,14 +20,20 @@ pub const SDO_ABORT_CODES: [(u32, &str); 31] = [
     (0x0601_0000, "unsupported access to an object"),
     (0x0601_0001, "attempt to read a write-only object"),
     (0x0601_0002, "attempt to write a read-only object"),
-    (0x0602_0000, "object does not exist in the object dictionary"),
+    (
+        0x0602_0000,
+        "object does not exist in the object dictionary",
+    ),
     (0x0604_0041, "object cannot be mapped to the PDO"),
     (
         0x0604_0042,
         "the number and length of the objects to be mapped would exceed the PDO length",
     ),
     (0x0604_0043, "general parameter incompatibility"),
-    (0x0604_0047, "general internal incompatibility in the device"),
+    (
+        0x0604_0047,
+        "general internal incompatibility in the device",
+    ),
     (0x0606_0000, "access failed due to a hardware error"),
     (
         0x0607_0010,

@@ -113,7 +113,9 @@ impl ModuleWatch {
         if !self.armed || self.tripped {
             return None;
         }
-        let last = self.last_hb_ns.map_or(self.armed_at_ns, |t| t.max(self.armed_at_ns));
+        let last = self
+            .last_hb_ns
+            .map_or(self.armed_at_ns, |t| t.max(self.armed_at_ns));
         let since = now_ns.saturating_sub(last);
         if since > self.timeout_ns {
             return self.trip(ModuleTrip::HeartbeatLost {

@@ -9,7 +9,10 @@ mod canopen_node;
 mod serial_bridge;
 mod slcan_adapter;
 
-pub use canopen_node::{ABORT_BAD_COMMAND, ABORT_NO_OBJECT, CanOpenNode, NodeStep};
+pub use canopen_node::{
+    ABORT_BAD_COMMAND, ABORT_BAD_VALUE, ABORT_DEVICE_STATE, ABORT_NO_OBJECT, ABORT_NOT_MAPPABLE,
+    CanOpenNode, EMCY_REGISTER_COMMUNICATION, NodePoll, NodeStep,
+};
 pub use serial_bridge::{BridgeStep, SerialBridge};
 pub use slcan_adapter::{AdapterStep, SlcanAdapter};
 
@@ -25,6 +28,10 @@ pub enum SafeReason {
     Watchdog,
     /// The controller asked for it (serial ZERO).
     Commanded,
+    /// The far end was reset (power-on): outputs at their power-on 0 V codes.
+    Reset,
+    /// The module went bus-off (a communication error).
+    BusOff,
 }
 
 impl SafeReason {
@@ -34,6 +41,8 @@ impl SafeReason {
             SafeReason::HeartbeatTimeout => "heartbeat_timeout",
             SafeReason::Watchdog => "watchdog",
             SafeReason::Commanded => "commanded",
+            SafeReason::Reset => "reset",
+            SafeReason::BusOff => "bus_off",
         }
     }
 }

@@ -43,7 +43,8 @@ pub enum NackReason {
     UnknownType,
     /// 3: the bridge cannot act now (busy, not initialised).
     Busy,
-    /// 4: the bridge's own watchdog tripped; it holds 0 V until a HEARTBEAT (Active).
+    /// 4: the bridge's own watchdog tripped; it holds 0 V until a ZERO and then a HEARTBEAT
+    /// (Active).
     WatchdogTripped,
 }
 
