@@ -15,6 +15,7 @@
 //! | `stall@T:D` | hil-sim freezes for `D` (nothing read, answered or simulated) | all |
 //! | `drop=P%` | each frame from the controller is lost with probability `P` (an SLCAN adapter still acknowledges it) | all |
 //! | `corrupt=P%` | each byte from the controller has one bit flipped with probability `P` | serial, slcan |
+//! | `corrupt_hex=P%` | each hex digit from the controller is replaced by another with probability `P` (SLCAN's flipped digits) | slcan |
 //! | `delay=D` | every frame from the controller is handled `D` late | all |
 //! | `seed=N` | the RNG's seed (default 1) | all |
 //!
@@ -93,6 +94,8 @@ pub struct FaultPlan {
     pub drop_ppm: u32,
     /// Probability that a byte from the controller has a bit flipped, parts per million.
     pub corrupt_ppm: u32,
+    /// Probability that a hex digit from the controller is replaced by another, ppm.
+    pub corrupt_hex_ppm: u32,
     /// Delay of every frame from the controller, ns.
     pub delay_ns: u64,
     /// The RNG's seed.
@@ -160,6 +163,7 @@ impl FaultPlan {
                 let rate: &'static str = match name {
                     "drop" => "drop",
                     "corrupt" => "corrupt",
+                    "corrupt_hex" => "corrupt_hex",
                     "delay" => "delay",
                     "seed" => "seed",
                     _ => {
@@ -179,6 +183,11 @@ impl FaultPlan {
                             err("give a percentage in (0, 100], e.g. corrupt=0.1%")
                         })?;
                     }
+                    "corrupt_hex" => {
+                        plan.corrupt_hex_ppm = parse_percent_ppm(value).ok_or_else(|| {
+                            err("give a percentage in (0, 100], e.g. corrupt_hex=0.1%")
+                        })?;
+                    }
                     "delay" => {
                         plan.delay_ns = parse_time_ns(value, MAX_FOR_S)
                             .filter(|d| *d > 0)
@@ -196,7 +205,7 @@ impl FaultPlan {
             let Some((name, when)) = item.split_once('@') else {
                 return Err(err(
                     "expected NAME@T[:D] (reset, heartbeat_stop, emcy, bus_off, stall) or \
-                     RATE=VALUE (drop, corrupt, delay, seed)",
+                     RATE=VALUE (drop, corrupt, corrupt_hex, delay, seed)",
                 ));
             };
             let (at, dur) = match when.split_once(':') {
@@ -268,10 +277,16 @@ impl FaultPlan {
             }
         }
         for (rate, item) in &self.rates {
-            if *rate == "corrupt" && wire == Wire::Can {
+            if (*rate == "corrupt" || *rate == "corrupt_hex") && wire == Wire::Can {
                 return Err(refuse(
                     item,
                     "CAN frames carry a CRC checked by every controller on the bus",
+                ));
+            }
+            if *rate == "corrupt_hex" && wire == Wire::Serial {
+                return Err(refuse(
+                    item,
+                    "the serial protocol is binary (use corrupt=P%)",
                 ));
             }
         }
@@ -364,14 +379,24 @@ impl Injector {
         lost
     }
 
-    /// Flips one bit in each byte of `bytes` chosen with the corruption probability.
+    /// Flips one bit in each byte of `bytes` chosen with the corruption probability, and
+    /// replaces each hex digit chosen with the hex-digit probability by another.
     pub fn corrupt(&mut self, bytes: &mut [u8]) {
-        if self.plan.corrupt_ppm == 0 {
+        if self.plan.corrupt_ppm == 0 && self.plan.corrupt_hex_ppm == 0 {
             return;
         }
+        const HEX: &[u8; 16] = b"0123456789ABCDEF";
         for b in bytes {
             if self.rng.chance_ppm(self.plan.corrupt_ppm) {
                 *b ^= 1 << (self.rng.next_u64() % 8);
+                self.corrupted += 1;
+            }
+            if b.is_ascii_hexdigit() && self.rng.chance_ppm(self.plan.corrupt_hex_ppm) {
+                let was = b.to_ascii_uppercase();
+                let i = HEX.iter().position(|h| *h == was).unwrap_or(0);
+                // Another digit: 1..=15 steps on.
+                let step = 1 + (self.rng.next_u64() % 15) as usize;
+                *b = HEX[(i + step) % 16];
                 self.corrupted += 1;
             }
         }
@@ -398,6 +423,7 @@ mod tests {
             "stall@2.0:300ms",
             "drop=5%",
             "corrupt=0.1%",
+            "corrupt_hex=2%",
             "delay=20ms",
             "seed=7",
         ])
@@ -420,7 +446,10 @@ mod tests {
         assert_eq!(p.scheduled[2].1, Scheduled::Stall { for_ns: 300 * MS });
         assert_eq!(p.scheduled[3].1, Scheduled::HeartbeatStop { for_ns: None });
         assert_eq!(p.scheduled[4].1, Scheduled::BusOff { for_ns: 500 * MS });
-        assert_eq!((p.drop_ppm, p.corrupt_ppm), (50_000, 1_000));
+        assert_eq!(
+            (p.drop_ppm, p.corrupt_ppm, p.corrupt_hex_ppm),
+            (50_000, 1_000, 20_000)
+        );
         assert_eq!((p.delay_ns, p.seed), (20 * MS, 7));
         assert!(plan(&[]).unwrap().is_empty());
     }
@@ -486,6 +515,24 @@ mod tests {
         assert_eq!(inj.due(9000 * MS), None);
         inj.restart();
         assert!(inj.due(1000 * MS).is_some());
+    }
+
+    #[test]
+    fn hex_corruption_keeps_hex_digits() {
+        let mut inj = Injector::new(plan(&["corrupt_hex=100%"]).unwrap());
+        let line = b"t30160A00FF7F1234\r".to_vec();
+        let mut got = line.clone();
+        inj.corrupt(&mut got);
+        for (a, b) in line.iter().zip(&got) {
+            if a.is_ascii_hexdigit() {
+                assert!(
+                    b.is_ascii_hexdigit() && !a.eq_ignore_ascii_case(b),
+                    "{a} -> {b}"
+                );
+            } else {
+                assert_eq!(a, b, "only hex digits change");
+            }
+        }
     }
 
     #[test]

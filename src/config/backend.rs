@@ -59,7 +59,7 @@ pub enum OnTrip {
 /// Default of `[backend] max_recoveries`.
 pub const DEFAULT_MAX_RECOVERIES: u32 = 3;
 /// Largest `[backend] max_recoveries` accepted.
-pub const MAX_RECOVERIES_LIMIT: u32 = 100;
+pub const MAX_RECOVERIES_LIMIT: u32 = 10_000;
 
 fn default_max_recoveries() -> u32 {
     DEFAULT_MAX_RECOVERIES
@@ -78,7 +78,7 @@ pub struct BackendConfig {
     pub kind: BackendKind,
     /// What a trip of the far end does (default stop).
     pub on_trip: OnTrip,
-    /// With `on_trip = "recover"`: recoveries allowed in one run, 0..=100 (default 3); the
+    /// With `on_trip = "recover"`: recoveries allowed in one run, 0..=10000 (default 3); the
     /// next trip stops the run.
     #[serde(default = "default_max_recoveries")]
     pub max_recoveries: u32,

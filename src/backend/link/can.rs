@@ -519,6 +519,10 @@ impl<L: CanLink> IoLoop for Master<L> {
     }
 
     fn put_zero(&mut self) -> Result<(), BackendError> {
+        // After a fault the adapter's answer count may be off: wait for the answers from
+        // here on only (an earlier frame's answer may come first: a few frames early at
+        // most, and the module's own watchdog covers a 0 V frame lost on the wire).
+        self.link.forget_unacked();
         self.send(&encode_rpdo2(self.p.node, to_i16(self.zero_codes)))?;
         if self.p.sync {
             self.send(&encode_sync())?;
@@ -531,8 +535,12 @@ impl<L: CanLink> IoLoop for Master<L> {
                     "the adapter did not acknowledge the 0 V codes".into(),
                 ));
             }
-            if let Some(f) = self.link.recv(Duration::from_millis(1))? {
-                let _ = self.handle(&f);
+            match self.link.recv(Duration::from_millis(1)) {
+                Ok(Some(f)) => drop(self.handle(&f)),
+                Ok(None) => {}
+                // An earlier command refused (BEL): an answer all the same.
+                Err(e) if e.kind == ErrorKind::Protocol => {}
+                Err(e) => return Err(e),
             }
         }
         Ok(())

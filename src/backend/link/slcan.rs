@@ -2,8 +2,9 @@
 //! CAN adapter speaking the Lawicel ASCII protocol ([`crate::wire::slcan`]), so a USB–CAN adapter
 //! (or `hil-sim --protocol slcan`) works without kernel CAN support.
 //!
-//! Adapter initialisation: `C` (its answer is ignored: a closed channel answers BEL), `Sn`
-//! (bitrate), `O` (open), each answered by `\r` within the acknowledgement timeout. Every
+//! Adapter initialisation (also at a recovery): input drained and the answer count
+//! forgotten, `C` (its answer is ignored: a closed channel answers BEL), `Sn` (bitrate), `O`
+//! (open), each answered by `\r` within the acknowledgement timeout. Every
 //! transmitted frame must be answered by `z\r` (or `\r`) in order; a BEL is a `Protocol`
 //! error, an answer missing for [`ack_timeout`] a `Timeout`,
 //! the port vanishing `Disconnected`.
@@ -133,6 +134,15 @@ impl SlcanLink {
 
 impl CanLink for SlcanLink {
     fn init(&mut self) -> Result<(), BackendError> {
+        // At a recovery the answer count may be off (a line lost or merged on the wire):
+        // forget it and whatever is buffered, then start the adapter afresh.
+        self.pending.clear();
+        self.parser = SlcanParser::new();
+        let t0 = Instant::now();
+        let mut buf = [0u8; 256];
+        while t0.elapsed() < Duration::from_millis(20)
+            && self.io.recv(&mut buf, Duration::from_millis(2))? > 0
+        {}
         self.command_acked(SlcanCommand::Close, true)?;
         self.command_acked(SlcanCommand::SetBitrate(self.bitrate), false)?;
         self.command_acked(SlcanCommand::Open, false)
@@ -156,6 +166,10 @@ impl CanLink for SlcanLink {
 
     fn oldest_unacked(&self) -> Option<Duration> {
         self.pending.front().map(Instant::elapsed)
+    }
+
+    fn forget_unacked(&mut self) {
+        self.pending.clear();
     }
 }
 

@@ -40,4 +40,7 @@ pub trait CanLink: Send + 'static {
     fn oldest_unacked(&self) -> Option<Duration> {
         None
     }
+    /// Forgets the frames waiting for an acknowledgement (after a fault, when answers may
+    /// have been lost or merged on the wire and the count can no longer be trusted).
+    fn forget_unacked(&mut self) {}
 }

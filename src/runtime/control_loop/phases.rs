@@ -139,7 +139,7 @@ impl LoopState<'_> {
             if error.kind == ErrorKind::Tripped {
                 return self.trip(t, backend, actuator, error);
             }
-            return ControlFlow::Break(self.fault(t, backend, error, cmd.out.out_v));
+            return ControlFlow::Break(self.fault(t, backend, actuator, error, cmd.out.out_v));
         }
         self.report.last_out_v = cmd.out.out_v;
         let msg = command_msg(
@@ -264,6 +264,7 @@ impl LoopState<'_> {
         &mut self,
         t: &Tick,
         backend: &mut B,
+        actuator: &Actuator,
         error: BackendError,
         out_v: [f64; 3],
     ) -> LoopExit {
@@ -271,6 +272,10 @@ impl LoopState<'_> {
         self.logger.backend_fault(t.log_time_ns, t.t_s, &error);
         self.report.last_tick = t.tick;
         self.report.last_out_v = if safe_state_ok { [0.0; 3] } else { out_v };
+        if safe_state_ok {
+            // What the outputs are now (the safe state), for the log's last command.
+            self.log_zero_command(t, actuator);
+        }
         LoopExit::Fault {
             error,
             safe_state_ok,

@@ -99,6 +99,23 @@ pub(super) fn stall_error<B: DacBackend + ?Sized>(
 }
 
 impl LoopState<'_> {
+    /// `/actuation/command` at 0 V for tick `t`: the output after a safe state, and while the
+    /// backend re-runs its start-up (nothing is written then).
+    pub(super) fn log_zero_command(&self, t: &Tick, actuator: &Actuator) {
+        let phase_rad = actuator.waveform.phase_rad(t.tick, actuator.tick_rate_hz());
+        let msg = ActuationCommand {
+            t_s: t.t_s,
+            phase_rad,
+            amplitude_v: self.settings.amplitude_v,
+            envelope: 0.0,
+            raw_v: [0.0; 3],
+            out_v: [0.0; 3],
+            clamped: [false; 3],
+            slew_limited: [false; 3],
+        };
+        self.logger.send(Record::command(t.log_time_ns, msg));
+    }
+
     /// A trip (the write's error is [`ErrorKind::Tripped`]): the safe state, the `fault`
     /// event, then stop or recover as the policy says.
     pub(super) fn trip<B: DacBackend + ?Sized>(
@@ -119,11 +136,10 @@ impl LoopState<'_> {
         self.logger
             .event(t.log_time_ns, t.t_s, EventKind::Fault, fault(reason));
         self.report.last_tick = t.tick;
-        self.report.last_out_v = if safe_state_ok {
-            [0.0; 3]
-        } else {
-            self.report.last_out_v
-        };
+        if safe_state_ok {
+            self.report.last_out_v = [0.0; 3];
+            self.log_zero_command(t, actuator);
+        }
         let policy = self.settings.trip;
         let left = u64::from(policy.max_recoveries).saturating_sub(self.supervision.recoveries);
         if policy.on_trip == OnTrip::Recover {
@@ -169,18 +185,7 @@ impl LoopState<'_> {
         }
         match backend.poll_recovery() {
             RecoveryPoll::Pending => {
-                let phase_rad = actuator.waveform.phase_rad(t.tick, actuator.tick_rate_hz());
-                let msg = ActuationCommand {
-                    t_s: t.t_s,
-                    phase_rad,
-                    amplitude_v: self.settings.amplitude_v,
-                    envelope: 0.0,
-                    raw_v: [0.0; 3],
-                    out_v: [0.0; 3],
-                    clamped: [false; 3],
-                    slew_limited: [false; 3],
-                };
-                self.logger.send(Record::command(t.log_time_ns, msg));
+                self.log_zero_command(t, actuator);
                 self.report.last_tick = t.tick;
                 ControlFlow::Continue(false)
             }
@@ -207,6 +212,9 @@ impl LoopState<'_> {
                 self.logger
                     .event(t.log_time_ns, t.t_s, EventKind::Fault, detail);
                 self.report.last_tick = t.tick;
+                if safe_state_ok {
+                    self.log_zero_command(t, actuator);
+                }
                 ControlFlow::Break(LoopExit::Fault {
                     error,
                     safe_state_ok,
