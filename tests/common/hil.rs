@@ -65,10 +65,18 @@ pub struct HilSim {
 impl HilSim {
     /// Starts `hil-sim --pty --protocol P [--log LOG] CONFIG`.
     pub fn start(protocol: &str, config: &str, log: Option<&Path>) -> Self {
+        Self::start_with(protocol, config, log, &[])
+    }
+
+    /// Starts `hil-sim --pty --protocol P [--log LOG] [--fault F]... CONFIG`.
+    pub fn start_with(protocol: &str, config: &str, log: Option<&Path>, faults: &[&str]) -> Self {
         let mut cmd = Command::new(hil_sim_bin());
         cmd.args(["--pty", "--protocol", protocol]);
         if let Some(l) = log {
             cmd.arg("--log").arg(l);
+        }
+        for f in faults {
+            cmd.arg("--fault").arg(f);
         }
         cmd.arg(config)
             .current_dir(env!("CARGO_MANIFEST_DIR"))

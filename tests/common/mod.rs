@@ -6,15 +6,19 @@
 //! - [`logs`]: reading a run's MCAP through `precess::log::read`;
 //! - [`mock`]: a backend that records every write;
 //! - [`hil`]: the `hil-sim` binary and a running `hil-sim --pty`;
+//! - [`far_end`]: safety checked from what hil-sim applied (window, steps);
+//! - [`scenario`]: one fault scenario over a pseudo-terminal and the checks that always hold;
 //! - [`log_fixtures`]: deterministic records of every topic;
 //! - [`uc_reference`]: the model's equations written out independently.
 #![allow(dead_code)]
 
+pub mod far_end;
 pub mod hil;
 pub mod log_fixtures;
 pub mod logs;
 pub mod mock;
 pub mod process;
+pub mod scenario;
 pub mod uc_reference;
 
 use std::path::{Path, PathBuf};

@@ -1,0 +1,245 @@
+//! One fault scenario over a pseudo-terminal: `hil-sim --pty --fault ...` and `precess run`
+//! against it, both logging; then what both logs say, with the safety checks that must hold
+//! whatever happened (docs/safety.md, "How it is tested").
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, ExitStatus, Stdio};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use precess::log::{Event, read};
+
+use super::far_end::{self, FarEndReport};
+use super::hil::{HilSim, controller};
+use super::process::wait_with_timeout;
+
+/// The calibration of the HIL configs: 20 V / 2^16 codes × 200 V/V.
+pub const LSB_V: f64 = 0.0610;
+/// `[limits]` of the HIL configs.
+pub const WINDOW_V: (f64, f64) = (-500.0, 1500.0);
+/// `slew_v_per_s` of the HIL configs.
+pub const SLEW_V_PER_S: f64 = 20_000.0;
+
+/// A controller run against a hil-sim with faults.
+pub struct Run {
+    /// hil-sim's log.
+    pub sim_log: PathBuf,
+    /// The controller's log.
+    pub ctl_log: PathBuf,
+    /// The controller's exit status.
+    pub status: ExitStatus,
+    /// Its standard error.
+    pub stderr: String,
+    /// hil-sim's stdout lines.
+    pub sim_lines: Vec<String>,
+}
+
+/// An event of the controller's log with its Unix-epoch log time.
+#[derive(Debug, Clone)]
+pub struct Ev {
+    /// MCAP log time, ns since the epoch.
+    pub log_time_ns: u64,
+    /// The event.
+    pub event: Event,
+}
+
+impl Ev {
+    /// The reason of a `fault` event (`trip_stall`, `backend_timeout`, ...).
+    pub fn reason(&self) -> Option<&str> {
+        (self.event.kind.as_str() == "fault")
+            .then(|| self.event.detail.strip_prefix("reason="))
+            .flatten()
+    }
+}
+
+/// Every `/events` message of a finished log.
+pub fn events(path: &Path) -> Vec<Ev> {
+    let mut t = read::topic::<Event>(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let out = t
+        .by_ref()
+        .map(|m| {
+            let m = m.unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            Ev {
+                log_time_ns: m.log_time_ns,
+                event: m.message,
+            }
+        })
+        .collect();
+    t.require_complete()
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    out
+}
+
+/// The Unix-epoch log times at which hil-sim injected its scheduled faults (its `fault ...`
+/// info events).
+pub fn injections(sim_log: &Path) -> Vec<(u64, String)> {
+    events(sim_log)
+        .into_iter()
+        .filter(|e| e.event.kind.as_str() == "info" && e.event.detail.starts_with("fault "))
+        .map(|e| (e.log_time_ns, e.event.detail))
+        .collect()
+}
+
+/// Now, ns since the Unix epoch (the log times of real-time runs).
+pub fn epoch_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// Starts hil-sim with `faults`, runs the controller for `duration_s` with `config`, and
+/// `during` the run (given the child) does whatever the scenario needs (a signal...).
+pub fn run(
+    dir: &Path,
+    (protocol, config): (&str, &str),
+    faults: &[&str],
+    duration_s: f64,
+    during: impl FnOnce(&mut Child, &mut HilSim),
+) -> Run {
+    let sim_log = dir.join("sim.mcap");
+    let ctl_log = dir.join("ctl.mcap");
+    let _ = std::fs::remove_file(&sim_log);
+    let _ = std::fs::remove_file(&ctl_log);
+    let mut sim = HilSim::start_with(protocol, config, Some(&sim_log), faults);
+    let t0 = Instant::now();
+    let mut ctl = controller(config, &sim.port, duration_s, &ctl_log)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr_pipe = ctl.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        use std::io::Read;
+        let mut s = String::new();
+        let mut p = stderr_pipe;
+        let _ = p.read_to_string(&mut s);
+        s
+    });
+    during(&mut ctl, &mut sim);
+    let limit = Duration::from_secs_f64(duration_s + 20.0);
+    let status = wait_with_timeout(&mut ctl, limit.saturating_sub(t0.elapsed()))
+        .unwrap_or_else(|| panic!("the controller did not exit within {limit:?}"));
+    let stderr = reader.join().unwrap_or_default();
+    // Let the last frames arrive, then stop hil-sim so that it finishes its log.
+    std::thread::sleep(Duration::from_millis(300));
+    let _ = sim.wait_for(Instant::now(), Duration::from_millis(1), |_| false);
+    let sim_lines = sim.seen.iter().map(|(_, l)| l.clone()).collect();
+    assert!(sim.stop().success(), "hil-sim did not stop cleanly");
+    Run {
+        sim_log,
+        ctl_log,
+        status,
+        stderr,
+        sim_lines,
+    }
+}
+
+/// What a run showed, once every safety check passed.
+#[derive(Debug)]
+pub struct Checked {
+    /// The controller's exit code.
+    pub code: i32,
+    /// The controller's events.
+    pub events: Vec<Ev>,
+    /// Fault reasons, in order.
+    pub faults: Vec<String>,
+    /// `recovered` events.
+    pub recoveries: usize,
+    /// The far end's measurements.
+    pub far_end: FarEndReport,
+}
+
+/// The codes the controller handed its backend (`/dac/write`): a superset of what went on
+/// the wire.
+pub fn sent_codes(ctl_log: &Path) -> Vec<[i32; 3]> {
+    let mut t = read::topic::<precess::log::DacWrite>(ctl_log)
+        .unwrap_or_else(|e| panic!("{}: {e}", ctl_log.display()));
+    t.by_ref().map(|m| m.unwrap().message.codes).collect()
+}
+
+/// Whether `codes` are within one code of a code set in `sent`.
+pub fn was_sent(sent: &[[i32; 3]], codes: [i32; 3]) -> bool {
+    sent.iter()
+        .any(|s| (0..3).all(|i| (s[i] - codes[i]).abs() <= 1))
+}
+
+/// The checks that hold whatever the fault did: exit 0 or 1 as documented (1 with a fault
+/// event and "backend fault" on stderr; 0 only with every trip recovered, or the last one
+/// cut short by the end of the run), both logs
+/// finished, the controller's last command 0 V, and at the far end: nothing outside the
+/// window, no step beyond the slew limit, 0 V at the end. With `corrupted_wire`, a change to
+/// codes the controller never sent (a frame corrupted on its way) and the change after it
+/// are not steps of the controller's: `tests/hil_faults.rs`'s corruption test bounds how long they
+/// last.
+pub fn check_safety(r: &Run, corrupted_wire: bool) -> Checked {
+    let code = r.status.code().unwrap_or_else(|| {
+        panic!(
+            "the controller died by a signal: {:?}\n{}",
+            r.status, r.stderr
+        )
+    });
+    assert!(code == 0 || code == 1, "exit {code}: {}", r.stderr);
+    let summary = precess::log::summarize(&r.ctl_log).unwrap();
+    assert!(!summary.truncated, "controller log not finished: {summary}");
+    // The log ends at 0 V — unless the safe state could not be confirmed (a frozen far
+    // end), which the controller says; the far end's own log tells the rest.
+    let unconfirmed = code == 1 && r.stderr.contains("safe state NOT confirmed");
+    if !unconfirmed {
+        let last = summary.last_out_v.expect("no /actuation/command");
+        assert_eq!(last, [0.0; 3], "the run did not end at 0 V: {summary}");
+    }
+    let events = events(&r.ctl_log);
+    let faults: Vec<String> = events
+        .iter()
+        .filter_map(|e| e.reason().map(str::to_owned))
+        .collect();
+    let recoveries = events
+        .iter()
+        .filter(|e| e.event.kind.as_str() == "recovered")
+        .count();
+    if code == 1 {
+        assert!(r.stderr.contains("backend fault"), "{}", r.stderr);
+        assert!(
+            !faults.is_empty(),
+            "exit 1 without a fault event: {summary}"
+        );
+    } else {
+        // Every fault of a successful run was a trip, and every trip was recovered — but
+        // the last, if the run reached its end (at 0 V) while the far end was restarting.
+        assert!(
+            faults.iter().all(|f| f.starts_with("trip_")),
+            "exit 0 with faults {faults:?}"
+        );
+        assert!(
+            recoveries <= faults.len() && faults.len() <= recoveries + 1,
+            "trips {faults:?}, recoveries {recoveries}"
+        );
+    }
+    let applied = far_end::applied(&r.sim_log);
+    assert!(!applied.is_empty(), "hil-sim applied nothing");
+    let sent = if corrupted_wire {
+        sent_codes(&r.ctl_log)
+    } else {
+        Vec::new()
+    };
+    let report = far_end::check(&applied, WINDOW_V, SLEW_V_PER_S, LSB_V, |i| {
+        corrupted_wire && applied[i].by_controller() && !was_sent(&sent, applied[i].msg.codes)
+    });
+    assert!(
+        report.violations.is_empty(),
+        "far end: {} violation(s):\n{}\ncontroller faults {faults:?}\nhil-sim: {:?}",
+        report.violations.len(),
+        report.violations.join("\n"),
+        r.sim_lines
+    );
+    let end = &applied.last().unwrap().msg;
+    assert!(
+        end.volts.iter().all(|v| v.abs() <= LSB_V),
+        "the far end did not end at 0 V: {end:?}"
+    );
+    Checked {
+        code,
+        events,
+        faults,
+        recoveries,
+        far_end: report,
+    }
+}
