@@ -17,95 +17,11 @@ mod common;
 use std::time::{Duration, Instant};
 
 use common::hil::serial_guard;
-use common::scenario::{self, Checked, Run, epoch_ns};
+use common::scenario::{self, ATTEMPTS, Checked, Expect, Run, config, epoch_ns};
 use common::scratch;
 
 const SERIAL: &str = "serial";
 const SLCAN: &str = "slcan";
-
-/// Attempts at a scenario whose expectation a natural stall of the VM may spoil.
-const ATTEMPTS: usize = 3;
-
-fn config(protocol: &str, recover: bool) -> &'static str {
-    match (protocol, recover) {
-        (SERIAL, false) => "config/hil-serial.toml",
-        (SERIAL, true) => "tests/fixtures/hil/serial-recover.toml",
-        (_, false) => "config/hil-slcan.toml",
-        (_, true) => "tests/fixtures/hil/slcan-recover.toml",
-    }
-}
-
-/// What a fault must do to the run.
-#[derive(Debug, Clone, Copy)]
-enum Expect {
-    /// Whatever it does must be safe; no trip is required.
-    Safe,
-    /// A fault event with one of these reasons.
-    OneOf(&'static [&'static str]),
-}
-
-/// Runs one scenario until its expectation is met (or [`ATTEMPTS`] are spent), checking
-/// safety every time; returns the last check.
-fn scenario(
-    name: &str,
-    protocol: &str,
-    recover: bool,
-    faults: &[&str],
-    expect: Expect,
-    corrupted_wire: bool,
-) -> Checked {
-    let _g = serial_guard();
-    let mut last = None;
-    for attempt in 1..=ATTEMPTS {
-        let dir = scratch(&format!("{name}-{attempt}"));
-        let cfg = config(protocol, recover);
-        let run = scenario::run(&dir, (protocol, cfg), faults, 2.5, |_, _| {});
-        let c = scenario::check_safety(&run, corrupted_wire);
-        eprintln!(
-            "{name} [{protocol}, {}] attempt {attempt}: exit {}, faults {:?}, {} recoveries; \
-             far end: {} changes, worst step {:.1} V ({:.2} of the allowance), {} safe states",
-            if recover { "recover" } else { "stop" },
-            c.code,
-            c.faults,
-            c.recoveries,
-            c.far_end.changes,
-            c.far_end.worst_step_v,
-            c.far_end.worst_ratio,
-            c.far_end.safe_states
-        );
-        let met = match expect {
-            Expect::Safe => true,
-            Expect::OneOf(reasons) => {
-                // The fault's own: the first fault logged after hil-sim injected it (one
-                // before is the VM's; with "stop" it ended the run too early: try again).
-                let injected = scenario::injections(&run.sim_log)
-                    .first()
-                    .map(|(t, _)| *t)
-                    .unwrap_or(u64::MAX);
-                let natural_first = c
-                    .events
-                    .iter()
-                    .any(|e| e.reason().is_some() && e.log_time_ns < injected);
-                let first = c
-                    .events
-                    .iter()
-                    .find(|e| e.reason().is_some() && e.log_time_ns >= injected)
-                    .and_then(|e| e.reason());
-                let hit = first.is_some_and(|f| reasons.contains(&f));
-                hit && (recover || (c.code == 1 && !natural_first))
-            }
-        };
-        if met {
-            return c;
-        }
-        last = Some((c, run));
-    }
-    let (c, run) = last.unwrap();
-    panic!(
-        "{name}: expected {expect:?} in {ATTEMPTS} attempts; last: exit {}, faults {:?}\n{}\n{:?}",
-        c.code, c.faults, run.stderr, run.sim_lines
-    );
-}
 
 /// A reset: the boot-up message (CANopen) or the bridge's NACK "not initialised" — or,
 /// first, its HEARTBEAT saying safe (serial).
@@ -133,10 +49,10 @@ fn serial_fault_matrix() {
         ("corrupt", &["corrupt=0.05%", "seed=5"], Expect::Safe),
     ];
     for (name, faults, expect) in cases {
-        scenario(name, SERIAL, true, faults, *expect, false);
+        scenario::repeat(name, SERIAL, true, faults, *expect, false);
     }
     // With on_trip = "stop" a trip ends the run: exit 1, the fault names it.
-    let c = scenario(
+    let c = scenario::repeat(
         "reset-stop",
         SERIAL,
         false,
@@ -180,7 +96,7 @@ fn slcan_fault_matrix() {
     ];
     for (name, faults, expect) in cases {
         let corrupting = faults.iter().any(|f| f.starts_with("corrupt"));
-        scenario(name, SLCAN, true, faults, *expect, corrupting);
+        scenario::repeat(name, SLCAN, true, faults, *expect, corrupting);
     }
     for (name, faults, reasons) in [
         ("reset-stop", ["reset@1"], RESET),
@@ -191,7 +107,7 @@ fn slcan_fault_matrix() {
             &["trip_module_heartbeat_lost"][..],
         ),
     ] {
-        let c = scenario(name, SLCAN, false, &faults, Expect::OneOf(reasons), false);
+        let c = scenario::repeat(name, SLCAN, false, &faults, Expect::OneOf(reasons), false);
         assert_eq!(c.code, 1);
         assert_eq!(c.recoveries, 0);
     }

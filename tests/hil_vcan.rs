@@ -250,3 +250,84 @@ fn vcan_no_module_is_a_timeout() {
     assert_eq!(e.kind, ErrorKind::Timeout, "{e}");
     assert!(t0.elapsed() < Duration::from_secs(3));
 }
+
+/// The fault matrix on SocketCAN: `hil-sim --can vcan0 --fault ...` and `precess run` (the
+/// `can` backend), both binaries in the VM, checked from both ends' logs like the
+/// pseudo-terminal matrix of `tests/hil_faults.rs` (no `corrupt`: CAN frames carry a CRC).
+#[test]
+fn vcan_fault_matrix() {
+    use common::scenario::{self, Expect};
+    const RESET: &[&str] = &["trip_far_end_reset"];
+    let silent: &'static [&'static str] = &[
+        "trip_module_heartbeat_lost",
+        "trip_readback_lost",
+        "trip_module_state",
+        "trip_emcy",
+    ];
+    let cases: &[(&str, &[&str], Expect)] = &[
+        ("reset", &["reset@1"], Expect::OneOf(RESET)),
+        (
+            "heartbeat-stop",
+            &["heartbeat_stop@1:800ms"],
+            Expect::OneOf(&["trip_module_heartbeat_lost"]),
+        ),
+        ("emcy", &["emcy@1"], Expect::OneOf(&["trip_emcy"])),
+        ("bus-off", &["bus_off@1:300ms"], Expect::OneOf(silent)),
+        ("stall-short", &["stall@1:150ms"], Expect::Safe),
+        ("stall-long", &["stall@1:800ms"], Expect::OneOf(silent)),
+        ("drop", &["drop=2%", "seed=3"], Expect::Safe),
+        ("delay", &["delay=20ms"], Expect::Safe),
+    ];
+    for (name, faults, expect) in cases {
+        scenario::repeat(name, "can", true, faults, *expect, false);
+    }
+    let c = scenario::repeat(
+        "reset-stop",
+        "can",
+        false,
+        &["reset@1"],
+        Expect::OneOf(RESET),
+        false,
+    );
+    assert_eq!(c.code, 1);
+}
+
+/// Red-team case 1 on SocketCAN: the controller stopped for 300 ms; with `recover` it
+/// ramps in from 0 V, the far end never steps.
+#[test]
+fn vcan_sigstop_recovers_from_0v() {
+    use common::scenario;
+    let _g = common::hil::serial_guard();
+    for attempt in 1..=scenario::ATTEMPTS {
+        let dir = common::scratch(&format!("vcan-sigstop-{attempt}"));
+        let run = scenario::run(
+            &dir,
+            ("can", scenario::config("can", true)),
+            &[],
+            3.0,
+            |ctl, sim| {
+                sim.wait_for_session(Instant::now());
+                std::thread::sleep(Duration::from_millis(1000));
+                let pid = ctl.id() as i32;
+                // SAFETY: signalling our own child.
+                unsafe { libc::kill(pid, libc::SIGSTOP) };
+                std::thread::sleep(Duration::from_millis(300));
+                // SAFETY: as above.
+                unsafe { libc::kill(pid, libc::SIGCONT) };
+            },
+        );
+        let c = scenario::check_safety(&run, false);
+        eprintln!(
+            "vcan sigstop attempt {attempt}: exit {}, faults {:?}, {} recoveries; far end worst \
+             step {:.1} V ({:.2} of the allowance)",
+            c.code, c.faults, c.recoveries, c.far_end.worst_step_v, c.far_end.worst_ratio
+        );
+        if c.code == 0 && c.recoveries >= 1 {
+            return;
+        }
+    }
+    panic!(
+        "no recovery after SIGSTOP in {} attempts",
+        scenario::ATTEMPTS
+    );
+}

@@ -15,16 +15,23 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::sync::{Mutex, MutexGuard, OnceLock};
 use std::time::{Duration, Instant};
 
+/// The SocketCAN interface of the VM tests (`tests/vcan/run.sh`).
+pub const VCAN: &str = "vcan0";
+
 /// The tests share 2 cores with real-time loops: one at a time.
 pub fn serial_guard() -> MutexGuard<'static, ()> {
     static M: Mutex<()> = Mutex::new(());
     M.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Path of the `hil-sim` binary (built on first use).
+/// Path of the `hil-sim` binary (built on first use; `HIL_SIM_BIN` names a prebuilt one,
+/// as in the SocketCAN VM of `tests/vcan/run.sh`).
 pub fn hil_sim_bin() -> PathBuf {
     static BIN: OnceLock<PathBuf> = OnceLock::new();
     BIN.get_or_init(|| {
+        if let Some(p) = std::env::var_os("HIL_SIM_BIN") {
+            return PathBuf::from(p);
+        }
         let out = Command::new(env!("CARGO"))
             .args([
                 "build",
@@ -68,10 +75,15 @@ impl HilSim {
         Self::start_with(protocol, config, log, &[])
     }
 
-    /// Starts `hil-sim --pty --protocol P [--log LOG] [--fault F]... CONFIG`.
+    /// Starts `hil-sim --pty --protocol P [--log LOG] [--fault F]... CONFIG`; for the
+    /// protocol `can`, `hil-sim --can vcan0 ...` (its port is then the interface).
     pub fn start_with(protocol: &str, config: &str, log: Option<&Path>, faults: &[&str]) -> Self {
         let mut cmd = Command::new(hil_sim_bin());
-        cmd.args(["--pty", "--protocol", protocol]);
+        if protocol == "can" {
+            cmd.args(["--can", VCAN]);
+        } else {
+            cmd.args(["--pty", "--protocol", protocol]);
+        }
         if let Some(l) = log {
             cmd.arg("--log").arg(l);
         }
@@ -97,7 +109,7 @@ impl HilSim {
             .recv_timeout(Duration::from_secs(10))
             .expect("hil-sim printed no pseudo-terminal path");
         assert!(
-            port.starts_with("/dev/"),
+            port.starts_with("/dev/") || port == VCAN,
             "first line is not a path: {port:?}"
         );
         Self {

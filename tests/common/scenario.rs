@@ -243,3 +243,95 @@ pub fn check_safety(r: &Run, corrupted_wire: bool) -> Checked {
         far_end: report,
     }
 }
+
+/// Attempts at a scenario whose expectation a natural stall of the VM may spoil.
+pub const ATTEMPTS: usize = 3;
+
+/// The configuration of `protocol`'s HIL runs: the stock one (`on_trip = "stop"`) or its
+/// `recover` fixture.
+pub fn config(protocol: &str, recover: bool) -> &'static str {
+    match (protocol, recover) {
+        ("serial", false) => "config/hil-serial.toml",
+        ("serial", true) => "tests/fixtures/hil/serial-recover.toml",
+        ("can", false) => "config/can.toml",
+        ("can", true) => "tests/fixtures/hil/can-recover.toml",
+        (_, false) => "config/hil-slcan.toml",
+        (_, true) => "tests/fixtures/hil/slcan-recover.toml",
+    }
+}
+
+/// What a fault must do to the run.
+#[derive(Debug, Clone, Copy)]
+pub enum Expect {
+    /// Whatever it does must be safe; no trip is required.
+    Safe,
+    /// The first fault event after hil-sim injected the fault has one of these reasons
+    /// (and, with `on_trip = "stop"`, ends the run: exit 1).
+    OneOf(&'static [&'static str]),
+}
+
+/// Runs the scenario `name` (hil-sim with `faults`, the controller for 2.5 s with the
+/// stock or the `recover` config) until its expectation is met or [`ATTEMPTS`] are spent,
+/// checking safety ([`check_safety`]) every time; returns the last check.
+///
+/// The VM's own stalls may trip a run before its fault does: a fault logged before the
+/// injection is the VM's, and with `stop` it ends the run too early — then the attempt is
+/// repeated.
+pub fn repeat(
+    name: &str,
+    protocol: &str,
+    recover: bool,
+    faults: &[&str],
+    expect: Expect,
+    corrupted_wire: bool,
+) -> Checked {
+    let _g = super::hil::serial_guard();
+    let mut last = None;
+    for attempt in 1..=ATTEMPTS {
+        let dir = super::scratch(&format!("{name}-{attempt}"));
+        let cfg = config(protocol, recover);
+        let run = run(&dir, (protocol, cfg), faults, 2.5, |_, _| {});
+        let c = check_safety(&run, corrupted_wire);
+        eprintln!(
+            "{name} [{protocol}, {}] attempt {attempt}: exit {}, faults {:?}, {} recoveries; \
+             far end: {} changes, worst step {:.1} V ({:.2} of the allowance), {} safe states",
+            if recover { "recover" } else { "stop" },
+            c.code,
+            c.faults,
+            c.recoveries,
+            c.far_end.changes,
+            c.far_end.worst_step_v,
+            c.far_end.worst_ratio,
+            c.far_end.safe_states
+        );
+        let met = match expect {
+            Expect::Safe => true,
+            Expect::OneOf(reasons) => {
+                let injected = injections(&run.sim_log)
+                    .first()
+                    .map(|(t, _)| *t)
+                    .unwrap_or(u64::MAX);
+                let natural_first = c
+                    .events
+                    .iter()
+                    .any(|e| e.reason().is_some() && e.log_time_ns < injected);
+                let first = c
+                    .events
+                    .iter()
+                    .find(|e| e.reason().is_some() && e.log_time_ns >= injected)
+                    .and_then(|e| e.reason());
+                let hit = first.is_some_and(|f| reasons.contains(&f));
+                hit && (recover || (c.code == 1 && !natural_first))
+            }
+        };
+        if met {
+            return c;
+        }
+        last = Some((c, run));
+    }
+    let (c, run) = last.unwrap_or_else(|| unreachable!("ATTEMPTS > 0"));
+    panic!(
+        "{name}: expected {expect:?} in {ATTEMPTS} attempts; last: exit {}, faults {:?}\n{}\n{:?}",
+        c.code, c.faults, run.stderr, run.sim_lines
+    );
+}

@@ -12,7 +12,10 @@
 #      $CARGO_TARGET_DIR/vcan-cache (default target/vcan-cache), never in git;
 #   3. builds a busybox initramfs that loads can, can-raw, can-dev, vcan (in that order),
 #      creates vcan0 and runs the test binary, printing its result lines and
-#      `VCAN-TEST-EXIT=<status>` on the console;
+#      `VCAN-TEST-EXIT=<status>` on the console. The fault matrix runs the real `precess`
+#      and `hil-sim` binaries (built for the same target, stripped) against vcan0: they go
+#      into the initramfs at the paths the test binary knows (`CARGO_BIN_EXE_precess`,
+#      `HIL_SIM_BIN`), with the configs the tests name, under the same repository path;
 #   4. boots it with qemu (KVM only if /proc/cpuinfo shows vmx or svm, else TCG), prints the
 #      `cargo test` result lines, and exits with the test binary's status (1 if none).
 #
@@ -60,9 +63,13 @@ build() { # TRIPLE [extra env...]
     local triple=$1
     shift
     env "$@" cargo test --target "$triple" --features vcan-tests --test hil_vcan --no-run \
-        --message-format=json 2>"$CACHE/build-$triple.err" | executable
+        --message-format=json 2>"$CACHE/build-$triple.err" | executable \
+        && env "$@" cargo build --target "$triple" -p hil-sim --bin hil-sim --profile test \
+            2>>"$CACHE/build-$triple.err" >&2
 }
 BIN=
+PRECESS_EXE=
+HIL_SIM_EXE=
 TRIPLE=x86_64-unknown-linux-musl
 if rustup target list --installed 2>/dev/null | grep -qx "$TRIPLE" || rustup target add "$TRIPLE" >&2; then
     log "building the test binary for $TRIPLE"
@@ -83,11 +90,15 @@ if [ -z "$BIN" ]; then
         exit 1
     }
 fi
-file "$BIN" | grep -q 'statically linked\|static-pie linked' || {
-    log "$BIN is not static: $(file "$BIN")"
-    exit 1
-}
-log "test binary: $BIN"
+PRECESS_EXE=$TARGET_DIR/$TRIPLE/debug/precess
+HIL_SIM_EXE=$TARGET_DIR/$TRIPLE/debug/hil-sim
+for exe in "$BIN" "$PRECESS_EXE" "$HIL_SIM_EXE"; do
+    file "$exe" | grep -q 'statically linked\|static-pie linked' || {
+        log "$exe is not static: $(file "$exe")"
+        exit 1
+    }
+done
+log "test binary: $BIN (with $PRECESS_EXE, $HIL_SIM_EXE)"
 
 # --- 3. kernel --------------------------------------------------------------------------
 kernel_pkg() { apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-/ {print $2; exit}'; }
@@ -138,7 +149,14 @@ for m in net/can/can net/can/can-raw drivers/net/can/dev/can-dev drivers/net/can
         exit 1
     fi
 done
-cp "$BIN" "$INITRD/hil_vcan"
+# Stripped: the debug info would not fit the VM's memory.
+strip -o "$INITRD/hil_vcan" "$BIN"
+strip -o "$INITRD/hil-sim" "$HIL_SIM_EXE"
+mkdir -p "$INITRD$(dirname "$PRECESS_EXE")" "$INITRD$ROOT/config" "$INITRD$ROOT/tests/fixtures/hil" \
+    "$INITRD$ROOT/target/tmp"
+strip -o "$INITRD$PRECESS_EXE" "$PRECESS_EXE"
+cp config/*.toml "$INITRD$ROOT/config/"
+cp tests/fixtures/hil/*.toml "$INITRD$ROOT/tests/fixtures/hil/"
 cat > "$INITRD/init" <<'INIT'
 #!/bin/sh
 mount -t proc proc /proc
@@ -149,7 +167,8 @@ for m in can can-raw can-dev vcan; do
 done
 ip link add dev vcan0 type vcan && ip link set up vcan0 || echo "VCAN: no vcan0"
 cd /tmp
-/hil_vcan --test-threads=1
+export HIL_SIM_BIN=/hil-sim
+/hil_vcan --test-threads=1 --nocapture
 echo "VCAN-TEST-EXIT=$?"
 poweroff -f
 INIT
@@ -161,12 +180,12 @@ ACCEL=(-accel tcg)
 if grep -qE 'vmx|svm' /proc/cpuinfo && [ -w /dev/kvm ]; then ACCEL=(-enable-kvm -cpu host); fi
 log "booting $PKG (${ACCEL[*]})"
 CONSOLE=$CACHE/console.log
-timeout 600 qemu-system-x86_64 "${ACCEL[@]}" -m 512 -smp 2 -nographic -no-reboot -nic none \
+timeout 900 qemu-system-x86_64 "${ACCEL[@]}" -m 1024 -smp 2 -nographic -no-reboot -nic none \
     -kernel "$KROOT/vmlinux" -initrd "$CACHE/initramfs.cpio.gz" \
     -append 'console=ttyS0 quiet panic=-1' </dev/null >"$CONSOLE" 2>&1 || true
 
 # --- 6. result --------------------------------------------------------------------------
-tr -d '\r' <"$CONSOLE" | grep -aE '^(running [0-9]+ test|test |test result:|VCAN)' || true
+tr -d '\r' <"$CONSOLE" | grep -aE '^(running [0-9]+ test|test |test result:|VCAN|.* attempt [0-9]+:)' || true
 status=$(tr -d '\r' <"$CONSOLE" | grep -ao 'VCAN-TEST-EXIT=[0-9]*' | tail -1 | cut -d= -f2)
 if [ -z "$status" ]; then
     log "no exit status on the console; last lines:"
