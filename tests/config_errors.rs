@@ -88,6 +88,21 @@ const CASES: &[(&str, &str)] = &[
          expected u32",
     ),
     (
+        "bad_on_trip.toml",
+        "tests/fixtures/config/bad_on_trip.toml: backend.on_trip: unknown variant `retry`, \
+         expected `stop` or `recover`",
+    ),
+    (
+        "bad_max_recoveries.toml",
+        "tests/fixtures/config/bad_max_recoveries.toml: backend.max_recoveries = 20000: must \
+         lie in 0..=10000",
+    ),
+    (
+        "bad_readback.toml",
+        "tests/fixtures/config/bad_readback.toml: backend.slcan.readback: invalid type: string \
+         \"yes\", expected a boolean",
+    ),
+    (
         "hardware_no_calibration.toml",
         "tests/fixtures/config/hardware_no_calibration.toml: backend.kind = \"can\": a hardware \
          backend needs [backend.calibration] (gain and offset from the amplifier's manual, DAC \
@@ -225,6 +240,10 @@ fn hardware_config_keeps_its_values_and_fills_defaults() {
     assert_eq!((co.node_id, co.heartbeat_ms, co.bitrate), (5, 100, 500_000));
     let cal = c.backend.calibration.as_ref().unwrap();
     assert_eq!(cal.offset_v, [0.0; 3]);
+    // Trips: stop by default, 3 recoveries when recovering; readback on.
+    assert_eq!(c.backend.on_trip, precess::config::OnTrip::Stop);
+    assert_eq!(c.backend.max_recoveries, 3);
+    assert!(sl.readback);
     assert_eq!(c.waveform.rate_rad_per_s, PI / 150.0);
     assert_eq!(c.waveform.cycles, None);
     // 0 s ramp in + 30 s + default 2 s ramp out.
@@ -262,4 +281,29 @@ fn including_file_overrides_key_by_key() {
     assert_eq!(c.shell.alpha, 0.9);
     assert_eq!(c.shell.nu, 0.329); // untouched keys of the table come from the include
     assert_eq!(c.waveform.rate_rad_per_s, 2.0);
+}
+
+#[test]
+fn trip_policy_keys_load() {
+    for (path, max) in [
+        ("tests/fixtures/hil/slcan-recover.toml", 3),
+        ("tests/fixtures/hil/serial-recover.toml", 3),
+        ("tests/fixtures/hil/can-recover.toml", 3),
+        ("tests/fixtures/hil/soak-slcan.toml", 10_000),
+    ] {
+        let c = Config::load(Path::new(path)).unwrap();
+        assert_eq!(
+            c.backend.on_trip,
+            precess::config::OnTrip::Recover,
+            "{path}"
+        );
+        assert_eq!(c.backend.max_recoveries, max, "{path}");
+        let again = Config::from_str_with_name(
+            &c.to_toml_string().unwrap(),
+            "written.toml",
+            &EmbeddedResolver,
+        )
+        .unwrap();
+        assert_eq!(again.backend.on_trip, c.backend.on_trip);
+    }
 }

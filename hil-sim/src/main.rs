@@ -15,10 +15,11 @@
 //! SIGINT/SIGTERM. `--fault` injects the faults of [`fault`] (a schedule from each session's
 //! first frame, and rates).
 //!
-//! Standard output, one line each, flushed: the pseudo-terminal path first (`--pty`), then
+//! Standard output, one line each, flushed: the pseudo-terminal path first (`--pty`; the
+//! interface name with `--can`), then
 //! `session ...`, `safe_state reason=... since_last_ms=... volts=[...]`, `recovered`,
 //! `nmt ...`, `sdo ...`, `stats frames=N bad_frames=M` (at most twice a second, when the
-//! counts change). Exit codes ([`args`]): 0 after a signal, 2 bad input, 1 runtime failure.
+//! counts change), `fault ITEM` and `fault_end ...` (`--fault`). Exit codes ([`args`]): 0 after a signal, 2 bad input, 1 runtime failure.
 
 mod args;
 mod far_end;
@@ -99,6 +100,8 @@ fn open_wire(
     let runtime = |e: precess::backend::BackendError| Failure::Runtime(e.source.to_string());
     if let Some(iface) = &a.can {
         let link = SocketCanLink::open(iface).map_err(runtime)?;
+        // Like the pseudo-terminal's path: the device a controller is given with --port.
+        say(iface);
         return Ok((Port::Can(link), Box::new(SocketCanEnd::new(node, cal))));
     }
     let kind = match protocol {
@@ -174,8 +177,12 @@ fn run(a: Args) -> Result<(), Failure> {
         format!("hil-sim {protocol:?} node={node} heartbeat_ms={heartbeat_ms}"),
     );
     eprintln!(
-        "hil-sim: {:?} on {}, watchdog {} ms",
-        protocol,
+        "hil-sim: {} on {}, watchdog {} ms",
+        match wire {
+            Wire::Can => "CANopen",
+            Wire::Slcan => "Slcan",
+            Wire::Serial => "Serial",
+        },
         match (&a.can, &a.serial) {
             (Some(c), _) => c.clone(),
             (_, Some(s)) => s.clone(),

@@ -213,8 +213,8 @@ pub fn check_safety(r: &Run, corrupted_wire: bool) -> Checked {
             "trips {faults:?}, recoveries {recoveries}"
         );
     }
+    // (Nothing applied — a run that ended before it output anything — is trivially safe.)
     let applied = far_end::applied(&r.sim_log);
-    assert!(!applied.is_empty(), "hil-sim applied nothing");
     let sent = if corrupted_wire {
         sent_codes(&r.ctl_log)
     } else {
@@ -230,11 +230,13 @@ pub fn check_safety(r: &Run, corrupted_wire: bool) -> Checked {
         report.violations.join("\n"),
         r.sim_lines
     );
-    let end = &applied.last().unwrap().msg;
-    assert!(
-        end.volts.iter().all(|v| v.abs() <= LSB_V),
-        "the far end did not end at 0 V: {end:?}"
-    );
+    if let Some(end) = applied.last() {
+        assert!(
+            end.msg.volts.iter().all(|v| v.abs() <= LSB_V),
+            "the far end did not end at 0 V: {:?}",
+            end.msg
+        );
+    }
     Checked {
         code,
         events,

@@ -167,6 +167,8 @@ struct Master<L: CanLink> {
     readback: ReadbackMonitor,
     /// Time base of the supervision state machines (ns since the thread started).
     epoch: Instant,
+    /// In the start-up (echoes of earlier frames are not yet compared).
+    starting: bool,
 }
 
 /// Frames handled per pass of the running loop, at most (then it sends again).
@@ -218,6 +220,7 @@ impl<L: CanLink> Master<L> {
             watch: ModuleWatch::new(p.node, silence_ms),
             readback: ReadbackMonitor::new(silence_ms),
             epoch: Instant::now(),
+            starting: false,
         }
     }
 
@@ -338,10 +341,14 @@ impl<L: CanLink> Master<L> {
                 Seen::Other
             }
             CanOpenMessage::Tpdo2Readback { node: n, codes } if n == node && self.p.readback => {
-                self.readback
-                    .on_echo(codes.map(i32::from))
-                    .map_err(|t| self.readback_trip(t))?;
-                Seen::Echo
+                match self.readback.on_echo(codes.map(i32::from)) {
+                    Ok(()) => Seen::Echo,
+                    // During a start-up the module may still be echoing frames sent before
+                    // the trip (it froze, or its input was delayed): they come before the
+                    // echo of the 0 V codes the start-up waits for, and are no trip.
+                    Err(_) if self.starting => Seen::Other,
+                    Err(t) => return Err(self.readback_trip(t)),
+                }
             }
             CanOpenMessage::SdoResponse { node: n, .. } if n == node => Seen::SdoResponse(*f),
             CanOpenMessage::Heartbeat {
@@ -407,10 +414,10 @@ impl<L: CanLink> Master<L> {
         }
         Ok(())
     }
-}
 
-impl<L: CanLink> IoLoop for Master<L> {
-    fn startup(&mut self) -> Result<(), BackendError> {
+    /// The start-up sequence of the module docs (the watch disarmed, the readback history
+    /// empty, echoes of earlier frames ignored).
+    fn start_up(&mut self) -> Result<(), BackendError> {
         self.watch.disarm();
         self.readback.clear();
         self.link.init()?;
@@ -455,6 +462,15 @@ impl<L: CanLink> IoLoop for Master<L> {
         self.watch.arm(self.now_ns());
         self.beats.beat(Instant::now());
         Ok(())
+    }
+}
+
+impl<L: CanLink> IoLoop for Master<L> {
+    fn startup(&mut self) -> Result<(), BackendError> {
+        self.starting = true;
+        let r = self.start_up();
+        self.starting = false;
+        r
     }
 
     fn run(&mut self) -> Result<(), BackendError> {
