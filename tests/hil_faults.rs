@@ -171,6 +171,29 @@ fn sigstop(protocol: &str, recover: bool) -> (Checked, f64) {
             c.far_end.worst_step_v,
             c.far_end.worst_ratio,
         );
+        // What the far end applied after it dropped to 0 V by itself: with "stop" nothing
+        // but 0 V; with "recover" a ramp from 0 V — its first value within one slew step.
+        let applied = common::far_end::applied(&run.sim_log);
+        for i in (0..applied.len()).filter(|&i| {
+            matches!(
+                applied[i].msg.source.as_str(),
+                "watchdog" | "heartbeat_timeout"
+            )
+        }) {
+            let next = applied[i + 1..].iter().find(|a| a.by_controller());
+            if let Some(n) = next {
+                let peak = n.msg.volts.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                if recover {
+                    assert!(peak <= 20.0, "resumed at {:?}, not from 0 V", n.msg.volts);
+                } else {
+                    assert!(
+                        peak <= scenario::LSB_V,
+                        "output after the trip: {:?}",
+                        n.msg
+                    );
+                }
+            }
+        }
         let met = far_end_tripped
             && !natural_first
             && first_trip.is_some()
@@ -286,4 +309,68 @@ fn redteam6_slcan_corruption_caught_by_readback() {
         "the readback caught {caught} corrupted frames in {} runs",
         ATTEMPTS + 2
     );
+}
+
+/// A controller killed (SIGKILL: no tear-down) while faults are on the wire: the far end is
+/// at 0 V within its watchdog (2 × 100 ms) of the last frame it got — plus the injected
+/// delay — whatever the faults did before.
+#[test]
+fn killed_controller_far_end_at_0v_within_its_watchdog() {
+    let _g = serial_guard();
+    for (protocol, faults, late_ms) in [
+        (SERIAL, &["drop=2%", "seed=9"][..], 0.0),
+        (SERIAL, &["delay=20ms"][..], 20.0),
+        (SLCAN, &["drop=2%", "seed=9"][..], 0.0),
+        (SLCAN, &["delay=20ms"][..], 20.0),
+    ] {
+        let dir = scratch(&format!("kill-{protocol}-{late_ms}"));
+        let mut kill_at_ns = 0;
+        let run = scenario::run(
+            &dir,
+            (protocol, config(protocol, true)),
+            faults,
+            30.0,
+            |ctl, sim| {
+                sim.wait_for_session(Instant::now());
+                std::thread::sleep(Duration::from_millis(1200));
+                kill_at_ns = epoch_ns();
+                let t = Instant::now();
+                ctl.kill().unwrap();
+                let _ = ctl.wait();
+                let _ = sim.wait_for(t, Duration::from_secs(3), |l| l.starts_with("safe_state"));
+            },
+        );
+        assert!(run.status.code().is_none(), "killed: {:?}", run.status);
+        let applied = common::far_end::applied(&run.sim_log);
+        let report = common::far_end::check(
+            &applied,
+            scenario::WINDOW_V,
+            scenario::SLEW_V_PER_S,
+            scenario::LSB_V,
+            |_| false,
+        );
+        assert!(report.violations.is_empty(), "{:?}", report.violations);
+        let last = applied.last().expect("nothing applied");
+        assert!(
+            last.msg.volts.iter().all(|v| v.abs() <= scenario::LSB_V),
+            "the far end did not go to 0 V: {:?}",
+            last.msg
+        );
+        // The far end's own safe state after the kill, within its watchdog of the kill
+        // (the last frame left at most then) plus the delay and the VM's scheduling.
+        let after_ms = (last.log_time_ns as f64 - kill_at_ns as f64) * 1e-6;
+        eprintln!(
+            "kill [{protocol}, {faults:?}]: the far end at 0 V ({}) {after_ms:.1} ms after SIGKILL",
+            last.msg.source
+        );
+        assert!(
+            !last.by_controller(),
+            "0 V by the far end itself: {:?}",
+            last.msg
+        );
+        assert!(
+            (0.0..200.0 + late_ms + 150.0).contains(&after_ms),
+            "0 V {after_ms:.1} ms after SIGKILL"
+        );
+    }
 }

@@ -24,9 +24,8 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use super::io_thread::{
-    BeatWatch, Every, HwBackend, IoLoop, Shared, TxCodes, WINDOW, ack_timeout, start_io,
-};
+use super::beat::BeatWatch;
+use super::io_thread::{Every, HwBackend, IoLoop, Shared, TxCodes, WINDOW, ack_timeout, start_io};
 use crate::backend::transport::{CanLink, SocketCanLink};
 use crate::backend::trip::{far_end_watchdog, silence_timeout};
 use crate::backend::{BackendError, ErrorKind, TripCause};

@@ -1,7 +1,9 @@
 //! The hardware link drivers: the tick side every hardware backend shares ([`HwBackend`],
 //! in [`io_thread`]) and one I/O thread per protocol: the serial bridge ([`serial`]), the
-//! CANopen master over SocketCAN ([`can`]) and through an SLCAN adapter ([`slcan`]).
+//! CANopen master over SocketCAN ([`can`]) and through an SLCAN adapter ([`slcan`]); the I/O
+//! thread's watch on its own heartbeat ([`beat`]).
 
+pub mod beat;
 pub mod can;
 pub mod io_thread;
 pub mod serial;

@@ -21,9 +21,8 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use super::io_thread::{
-    BeatWatch, Every, HwBackend, IoLoop, Shared, TxCodes, WINDOW, ack_timeout, start_io,
-};
+use super::beat::BeatWatch;
+use super::io_thread::{Every, HwBackend, IoLoop, Shared, TxCodes, WINDOW, ack_timeout, start_io};
 use crate::backend::transport::SerialIo;
 use crate::backend::trip::far_end_watchdog;
 use crate::backend::{BackendError, ErrorKind, TripCause};
