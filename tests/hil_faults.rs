@@ -312,65 +312,49 @@ fn redteam6_slcan_corruption_caught_by_readback() {
 }
 
 /// A controller killed (SIGKILL: no tear-down) while faults are on the wire: the far end is
-/// at 0 V within its watchdog (2 × 100 ms) of the last frame it got — plus the injected
-/// delay — whatever the faults did before.
+/// at 0 V within its watchdog, whatever the faults did before.
 #[test]
 fn killed_controller_far_end_at_0v_within_its_watchdog() {
-    let _g = serial_guard();
     for (protocol, faults, late_ms) in [
         (SERIAL, &["drop=2%", "seed=9"][..], 0.0),
         (SERIAL, &["delay=20ms"][..], 20.0),
         (SLCAN, &["drop=2%", "seed=9"][..], 0.0),
         (SLCAN, &["delay=20ms"][..], 20.0),
     ] {
-        let dir = scratch(&format!("kill-{protocol}-{late_ms}"));
-        let mut kill_at_ns = 0;
-        let run = scenario::run(
-            &dir,
-            (protocol, config(protocol, true)),
-            faults,
-            30.0,
-            |ctl, sim| {
-                sim.wait_for_session(Instant::now());
-                std::thread::sleep(Duration::from_millis(1200));
-                kill_at_ns = epoch_ns();
-                let t = Instant::now();
-                ctl.kill().unwrap();
-                let _ = ctl.wait();
-                let _ = sim.wait_for(t, Duration::from_secs(3), |l| l.starts_with("safe_state"));
-            },
-        );
-        assert!(run.status.code().is_none(), "killed: {:?}", run.status);
-        let applied = common::far_end::applied(&run.sim_log);
-        let report = common::far_end::check(
-            &applied,
-            scenario::WINDOW_V,
-            scenario::SLEW_V_PER_S,
-            scenario::LSB_V,
-            |_| false,
-        );
-        assert!(report.violations.is_empty(), "{:?}", report.violations);
-        let last = applied.last().expect("nothing applied");
-        assert!(
-            last.msg.volts.iter().all(|v| v.abs() <= scenario::LSB_V),
-            "the far end did not go to 0 V: {:?}",
-            last.msg
-        );
-        // The far end's own safe state after the kill, within its watchdog of the kill
-        // (the last frame left at most then) plus the delay and the VM's scheduling.
-        let after_ms = (last.log_time_ns as f64 - kill_at_ns as f64) * 1e-6;
-        eprintln!(
-            "kill [{protocol}, {faults:?}]: the far end at 0 V ({}) {after_ms:.1} ms after SIGKILL",
-            last.msg.source
-        );
-        assert!(
-            !last.by_controller(),
-            "0 V by the far end itself: {:?}",
-            last.msg
-        );
-        assert!(
-            (0.0..200.0 + late_ms + 150.0).contains(&after_ms),
-            "0 V {after_ms:.1} ms after SIGKILL"
-        );
+        scenario::killed(protocol, faults, late_ms);
+    }
+}
+
+/// A bad `--fault` item is exit 2 naming it, before anything is opened.
+#[test]
+fn bad_fault_items_exit_2_naming_the_item() {
+    for (args, want) in [
+        (
+            &["--pty", "--fault", "boom@1"][..],
+            "hil-sim: --fault boom@1: unknown fault (reset, heartbeat_stop, emcy, bus_off, stall)",
+        ),
+        (
+            &["--pty", "--fault", "stall@1"][..],
+            "hil-sim: --fault stall@1: needs a duration: stall@T:D, e.g. stall@2:300ms",
+        ),
+        (
+            &["--pty", "--protocol", "serial", "--fault", "emcy@2"][..],
+            "hil-sim: --fault emcy@2: does not apply to --protocol serial: a CANopen fault",
+        ),
+        (
+            &["--pty", "--fault", "drop=1%", "--fault", "drop=2%"][..],
+            "hil-sim: --fault drop=2%: given twice",
+        ),
+    ] {
+        let out = std::process::Command::new(common::hil::hil_sim_bin())
+            .args(args)
+            .arg("config/hil-slcan.toml")
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim_end(), want, "{args:?}");
+        assert!(out.stdout.is_empty(), "nothing opened: {:?}", out.stdout);
     }
 }

@@ -331,3 +331,11 @@ fn vcan_sigstop_recovers_from_0v() {
         scenario::ATTEMPTS
     );
 }
+
+/// A controller killed with frames lost or late on the bus: the module at 0 V within its
+/// watchdog.
+#[test]
+fn vcan_killed_controller_module_at_0v() {
+    common::scenario::killed("can", &["drop=2%", "seed=9"], 0.0);
+    common::scenario::killed("can", &["delay=20ms"], 20.0);
+}

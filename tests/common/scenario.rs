@@ -337,3 +337,51 @@ pub fn repeat(
         c.code, c.faults, run.stderr, run.sim_lines
     );
 }
+
+/// A controller killed (SIGKILL: no tear-down) 1.2 s into a run with `faults` on the wire:
+/// no violation at the far end, and the far end at 0 V by itself within its watchdog
+/// (2 × 100 ms) of the kill, plus `late_ms` (an injected delay) and the VM's scheduling.
+pub fn killed(protocol: &str, faults: &[&str], late_ms: f64) {
+    let _g = super::hil::serial_guard();
+    let dir = super::scratch(&format!("kill-{protocol}-{late_ms}"));
+    let mut kill_at_ns = 0;
+    let run = run(
+        &dir,
+        (protocol, config(protocol, true)),
+        faults,
+        30.0,
+        |ctl, sim| {
+            sim.wait_for_session(Instant::now());
+            std::thread::sleep(Duration::from_millis(1200));
+            kill_at_ns = epoch_ns();
+            let t = Instant::now();
+            ctl.kill().unwrap();
+            let _ = ctl.wait();
+            let _ = sim.wait_for(t, Duration::from_secs(3), |l| l.starts_with("safe_state"));
+        },
+    );
+    assert!(run.status.code().is_none(), "killed: {:?}", run.status);
+    let applied = far_end::applied(&run.sim_log);
+    let report = far_end::check(&applied, WINDOW_V, SLEW_V_PER_S, LSB_V, |_| false);
+    assert!(report.violations.is_empty(), "{:?}", report.violations);
+    let last = applied.last().expect("nothing applied");
+    assert!(
+        last.msg.volts.iter().all(|v| v.abs() <= LSB_V),
+        "the far end did not go to 0 V: {:?}",
+        last.msg
+    );
+    let after_ms = (last.log_time_ns as f64 - kill_at_ns as f64) * 1e-6;
+    eprintln!(
+        "kill [{protocol}, {faults:?}]: the far end at 0 V ({}) {after_ms:.1} ms after SIGKILL",
+        last.msg.source
+    );
+    assert!(
+        !last.by_controller(),
+        "0 V by the far end itself: {:?}",
+        last.msg
+    );
+    assert!(
+        (0.0..200.0 + late_ms + 150.0).contains(&after_ms),
+        "0 V {after_ms:.1} ms after SIGKILL"
+    );
+}
