@@ -108,6 +108,7 @@ fn settings(node: NodeId) -> CanSettings {
             heartbeat_ms: 50,
             sync: true,
             readback: true,
+            pacing: precess::backend::link::pacing::Pacing::new(20_000.0, 1000.0),
             calibration: cal(),
             armed: true,
         },

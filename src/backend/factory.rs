@@ -3,6 +3,7 @@
 use super::BackendError;
 use super::link::can::{self, CanOpenParams, CanSettings};
 use super::link::io_thread::HwBackend;
+use super::link::pacing::Pacing;
 use super::link::serial::{self, SerialSettings};
 use super::link::slcan::{self, SlcanSettings};
 use crate::config::{BackendKind, Config, calibration_from};
@@ -51,6 +52,7 @@ pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, 
             .ok_or_else(|| bad(format!("{key} = {ms}: must lie in [1, 65535] ms")))
     };
     let node = |key: &str, id: u8| NodeId::new(id).map_err(|e| bad(format!("{key} = {id}: {e}")));
+    let pacing = Pacing::new(cfg.limits.slew_v_per_s, cfg.tick_rate_hz());
     let backend = match b.kind {
         BackendKind::Sim => {
             return Err(bad(
@@ -68,6 +70,7 @@ pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, 
                 heartbeat_ms: s.heartbeat_ms,
                 calibration,
                 armed: opts.arm,
+                pacing,
             })?
         }
         BackendKind::Slcan => {
@@ -86,6 +89,7 @@ pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, 
                     readback: s.readback,
                     calibration,
                     armed: opts.arm,
+                    pacing,
                 },
             })?
         }
@@ -100,6 +104,7 @@ pub fn open_hardware(cfg: &Config, opts: &HardwareOptions) -> Result<HwBackend, 
                     readback: s.readback,
                     calibration,
                     armed: opts.arm,
+                    pacing,
                 },
             })?
         }

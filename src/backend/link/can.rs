@@ -26,6 +26,7 @@ use std::time::{Duration, Instant};
 
 use super::beat::BeatWatch;
 use super::io_thread::{Every, HwBackend, IoLoop, Shared, TxCodes, WINDOW, ack_timeout, start_io};
+use super::pacing::{Paced, Pacing};
 use crate::backend::transport::{CanLink, SocketCanLink};
 use crate::backend::trip::{far_end_watchdog, silence_timeout};
 use crate::backend::{BackendError, ErrorKind, TripCause};
@@ -60,6 +61,8 @@ pub struct CanOpenParams {
     pub calibration: Calibration,
     /// Output the commanded voltages (else only the 0 V codes).
     pub armed: bool,
+    /// The slew limit the I/O thread paces its RPDO2s with.
+    pub pacing: Pacing,
 }
 
 /// Settings of the `can` backend (from `[backend.can]`, `--port`, `--arm`).
@@ -168,6 +171,7 @@ struct Master<L: CanLink> {
     epoch: Instant,
     /// In the start-up (echoes of earlier frames are not yet compared).
     starting: bool,
+    paced: Paced,
 }
 
 /// Frames handled per pass of the running loop, at most (then it sends again).
@@ -220,6 +224,7 @@ impl<L: CanLink> Master<L> {
             readback: ReadbackMonitor::new(silence_ms),
             epoch: Instant::now(),
             starting: false,
+            paced: Paced::new(p.pacing, p.calibration),
         }
     }
 
@@ -460,6 +465,7 @@ impl<L: CanLink> Master<L> {
         }
         self.watch.arm(self.now_ns());
         self.beats.beat(Instant::now());
+        self.paced.restart(zero, Instant::now());
         Ok(())
     }
 }
@@ -489,11 +495,13 @@ impl<L: CanLink> IoLoop for Master<L> {
                 self.shared.safe_done.store(req, Ordering::SeqCst);
                 self.watch.disarm();
                 self.readback.clear();
+                self.paced.restart(self.zero_codes, Instant::now());
                 parked = true;
                 continue;
             }
+            self.paced.offer(&self.shared);
             while self.link.unacked() < WINDOW {
-                let Some(TxCodes { codes, .. }) = self.shared.queue.pop() else {
+                let Some(TxCodes { codes, .. }) = self.paced.next(Instant::now()) else {
                     break;
                 };
                 if parked {

@@ -23,6 +23,7 @@ use std::time::{Duration, Instant};
 
 use super::beat::BeatWatch;
 use super::io_thread::{Every, HwBackend, IoLoop, Shared, TxCodes, WINDOW, ack_timeout, start_io};
+use super::pacing::{Paced, Pacing};
 use crate::backend::transport::SerialIo;
 use crate::backend::trip::far_end_watchdog;
 use crate::backend::{BackendError, ErrorKind, TripCause};
@@ -80,6 +81,8 @@ pub struct SerialSettings {
     pub calibration: Calibration,
     /// Output the commanded voltages (else only the 0 V codes).
     pub armed: bool,
+    /// The slew limit the I/O thread paces its SETs with.
+    pub pacing: Pacing,
 }
 
 /// Opens the port, runs the start-up handshake and starts the I/O thread.
@@ -92,13 +95,14 @@ pub fn open(s: &SerialSettings) -> Result<HwBackend, BackendError> {
     let shared = Shared::new();
     let sh = Arc::clone(&shared);
     let cal = s.calibration;
+    let pacing = s.pacing;
     let hb = Duration::from_millis(u64::from(s.heartbeat_ms));
     let thread = start_io(
         KIND,
         format!("{KIND}-io"),
         &shared,
         Duration::from_secs(5),
-        move || Link::new(io, sh, cal, hb),
+        move || Link::new(io, sh, cal, hb, pacing),
     )?;
     let summary = format!(
         "serial bridge on {} answered the start-up handshake",
@@ -132,10 +136,17 @@ struct Link {
     bridge_active_seen: bool,
     /// The bridge's HEARTBEAT turned safe after it was active.
     bridge_went_safe: bool,
+    paced: Paced,
 }
 
 impl Link {
-    fn new(io: SerialIo, shared: Arc<Shared>, cal: Calibration, hb: Duration) -> Self {
+    fn new(
+        io: SerialIo,
+        shared: Arc<Shared>,
+        cal: Calibration,
+        hb: Duration,
+        pacing: Pacing,
+    ) -> Self {
         let ms = hb.as_millis() as u32;
         Self {
             io,
@@ -152,7 +163,12 @@ impl Link {
             beats: BeatWatch::new(ms),
             bridge_active_seen: false,
             bridge_went_safe: false,
+            paced: Paced::new(pacing, cal),
         }
+    }
+
+    fn zero_codes(&self) -> [i32; 3] {
+        Channel::ALL.map(|ch| self.cal.zero_code(ch))
     }
 
     fn send(&mut self, message: SerialMessage, seq: u16) -> Result<(), BackendError> {
@@ -268,6 +284,8 @@ impl IoLoop for Link {
         self.bridge_active_seen = false;
         self.bridge_went_safe = false;
         self.heartbeat()?;
+        let zero = self.zero_codes();
+        self.paced.restart(zero, Instant::now());
         Ok(())
     }
 
@@ -290,11 +308,14 @@ impl IoLoop for Link {
                 self.zero_and_wait()?;
                 self.safe_handled = req;
                 self.shared.safe_done.store(req, Ordering::SeqCst);
+                let zero = self.zero_codes();
+                self.paced.restart(zero, Instant::now());
                 parked = true;
                 continue;
             }
+            self.paced.offer(&self.shared);
             while self.in_flight.len() < WINDOW {
-                let Some(TxCodes { seq, codes }) = self.shared.queue.pop() else {
+                let Some(TxCodes { seq, codes }) = self.paced.next(Instant::now()) else {
                     break;
                 };
                 if parked {
