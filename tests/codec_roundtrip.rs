@@ -125,6 +125,18 @@ fn canopen_message() -> impl Strategy<Value = CanOpenMessage> {
         ),
         (node(), feedback_codes())
             .prop_map(|(node, codes)| CanOpenMessage::Tpdo1Feedback { node, codes }),
+        (node(), any::<[i16; 3]>())
+            .prop_map(|(node, codes)| CanOpenMessage::Tpdo2Readback { node, codes }),
+        (node(), any::<u16>(), any::<u8>(), any::<[u8; 5]>()).prop_map(
+            |(node, code, register, data)| CanOpenMessage::Emcy {
+                node,
+                emcy: precess::wire::canopen::Emcy {
+                    code,
+                    register,
+                    data,
+                },
+            }
+        ),
     ]
 }
 
