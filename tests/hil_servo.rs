@@ -29,7 +29,7 @@ fn the_servo_closes_the_loop_over_the_wire() {
     let _g = serial_guard();
     let dir = scratch("servo-wire");
     let (sim_log, ctl_log) = (dir.join("sim.mcap"), dir.join("ctl.mcap"));
-    let sim = HilSim::start_with(
+    let sim = HilSim::start_with_options(
         "serial",
         CONFIG,
         Some(&sim_log),
@@ -89,7 +89,7 @@ fn feedback_stopped_by_hil_sim_holds_then_stops_at_0_v() {
     let _g = serial_guard();
     let dir = scratch("servo-lost");
     let ctl_log = dir.join("ctl.mcap");
-    let mut sim = HilSim::start_with(
+    let mut sim = HilSim::start_with_options(
         "serial",
         CONFIG,
         None,

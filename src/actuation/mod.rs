@@ -40,6 +40,8 @@ pub struct Actuator {
     chain: SafetyChain,
     tick_rate_hz: f64,
     shape: Shape,
+    /// After a recovery: the first tick of the ramp in from 0 V and its envelope.
+    resume: Option<(u64, Envelope)>,
 }
 
 impl Actuator {
@@ -52,6 +54,7 @@ impl Actuator {
             chain,
             tick_rate_hz,
             shape: Shape::Cardioid,
+            resume: None,
         }
     }
 
@@ -89,7 +92,7 @@ impl Actuator {
     /// [`command`](Self::command).
     #[inline]
     pub fn command_at_phase(&mut self, tick: u64, phase_rad: f64) -> Command {
-        let envelope = self.envelope.value(tick);
+        let envelope = self.envelope.value(tick) * self.resume_factor(tick);
         let v = match self.shape {
             Shape::Cardioid => self.waveform.volts_at_phase(phase_rad),
             shape => shape.volts_at_phase(self.waveform.amplitude_v, phase_rad),
@@ -102,6 +105,25 @@ impl Actuator {
             raw_v,
             out,
         }
+    }
+
+    /// The ramp in after a recovery at `tick`: 0 before its first tick, a raised cosine
+    /// from 0 to 1 over its length, 1 after (and without a recovery).
+    #[inline]
+    fn resume_factor(&self, tick: u64) -> f64 {
+        match self.resume {
+            Some((from, ramp)) => tick.checked_sub(from).map_or(0.0, |k| ramp.value(k)),
+            None => 1.0,
+        }
+    }
+
+    /// After a trip and a recovery: output restarts from 0 V at `tick` — the slew limiter
+    /// from 0 V ([`SafetyChain::force_zero`]) and the envelope multiplied by a raised-cosine
+    /// ramp in from 0 over `ramp_ticks` ticks — so the first value written is 0 V and none
+    /// steps by more than the slew limit allows.
+    pub fn restart_from_zero(&mut self, tick: u64, ramp_ticks: u64) {
+        self.chain.force_zero();
+        self.resume = Some((tick, Envelope::new(ramp_ticks, u64::MAX, 0)));
     }
 
     /// Starts the soft stop at `tick` (first signal).

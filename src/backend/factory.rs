@@ -2,6 +2,7 @@
 
 use super::BackendError;
 use super::link::can::{self, CanOpenParams, CanSettings};
+use super::link::pacing::Pacing;
 use super::link::serial::{self, SerialSettings};
 use super::link::slcan::{self, SlcanSettings};
 use crate::config::{BackendKind, Config};
@@ -79,6 +80,7 @@ pub fn plan_backend(cfg: &Config, opts: &HardwareOptions) -> Result<BackendPlan,
             .ok_or_else(|| bad(format!("{key} = {ms}: must lie in [1, 65535] ms")))
     };
     let node = |key: &str, id: u8| NodeId::new(id).map_err(|e| bad(format!("{key} = {id}: {e}")));
+    let pacing = Pacing::new(cfg.limits.slew_v_per_s, cfg.tick_rate_hz());
     Ok(match b.kind {
         BackendKind::Sim => BackendPlan::Sim {
             shell: cfg.plant_shell_params().map_err(|e| bad(e.to_string()))?,
@@ -100,6 +102,7 @@ pub fn plan_backend(cfg: &Config, opts: &HardwareOptions) -> Result<BackendPlan,
                 heartbeat_ms: s.heartbeat_ms,
                 calibration: calibration()?,
                 armed: opts.arm,
+                pacing,
             })
         }
         BackendKind::Slcan => {
@@ -115,8 +118,10 @@ pub fn plan_backend(cfg: &Config, opts: &HardwareOptions) -> Result<BackendPlan,
                     node: node("backend.slcan.node_id", s.node_id)?,
                     heartbeat_ms: heartbeat("backend.slcan.heartbeat_ms", s.heartbeat_ms)?,
                     sync: false,
+                    readback: s.readback,
                     calibration: calibration()?,
                     armed: opts.arm,
+                    pacing,
                 },
             })
         }
@@ -128,8 +133,10 @@ pub fn plan_backend(cfg: &Config, opts: &HardwareOptions) -> Result<BackendPlan,
                     node: node("backend.can.node_id", s.node_id)?,
                     heartbeat_ms: heartbeat("backend.can.heartbeat_ms", s.heartbeat_ms)?,
                     sync: s.sync,
+                    readback: s.readback,
                     calibration: calibration()?,
                     armed: opts.arm,
+                    pacing,
                 },
             })
         }

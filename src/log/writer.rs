@@ -14,8 +14,8 @@ use mcap::{Compression, WriteOptions};
 
 use super::error::LogError;
 use super::messages::{
-    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, ServoState, ShellMeasured,
-    ShellState, TopicMessage,
+    ActuationCommand, DacWrite, Event, EventKind, FarEndApplied, LogLine, LoopTiming, ServoState,
+    ShellMeasured, ShellState, TopicMessage,
 };
 use super::record::{EventDetail, EventRecord, FaultReason, Record};
 use super::scene::SceneUpdate;
@@ -40,6 +40,9 @@ pub struct LogOptions {
     /// Register the `/servo/state` channel (runs with `[servo]`); its records are ignored
     /// otherwise.
     pub servo: bool,
+    /// Register hil-sim's opt-in `/far_end/applied` channel; its records are ignored
+    /// otherwise.
+    pub far_end: bool,
     /// Content of the `config` metadata record, written at creation (e.g. keys `toml` and
     /// `json` holding the validated configuration).
     pub metadata: BTreeMap<String, String>,
@@ -53,6 +56,7 @@ impl Default for LogOptions {
             chunk_size: 1024 * 1024,
             scene: false,
             servo: false,
+            far_end: false,
             metadata: BTreeMap::new(),
         }
     }
@@ -218,7 +222,7 @@ impl Drop for LogWriter {
 }
 
 /// Index of each topic's channel in [`FileState::channels`].
-const N_TOPICS: usize = 9;
+const N_TOPICS: usize = 10;
 
 /// Mesh resolution of `/shell/scene`: rings × sectors around the centre.
 const SCENE_RINGS: usize = 12;
@@ -235,6 +239,7 @@ fn topic_index(rec: &Record) -> usize {
         Record::Log { .. } => 6,
         Record::Scene { .. } | Record::ShellShape { .. } => 7,
         Record::ServoState { .. } => 8,
+        Record::FarEndApplied { .. } => 9,
     }
 }
 
@@ -248,7 +253,7 @@ struct FileState {
     mcap_sink_has_reserve: bool,
     /// The first write failure, once it happened.
     failure: Option<Failure>,
-    /// Channel id per topic index (`None`: scene channel not enabled).
+    /// Channel id per topic index (`None`: an opt-in channel not enabled).
     channels: [Option<u16>; N_TOPICS],
     sequences: [u32; N_TOPICS],
     /// Reused JSON buffer.
@@ -329,6 +334,9 @@ impl FileState {
         if options.servo {
             channels[8] = Some(register::<ServoState>(&mut mcap, path)?);
         }
+        if options.far_end {
+            channels[9] = Some(register::<FarEndApplied>(&mut mcap, path)?);
+        }
         mcap.write_metadata(&Metadata {
             name: CONFIG_METADATA_NAME.to_owned(),
             metadata: options.metadata.clone(),
@@ -376,6 +384,7 @@ impl FileState {
             Record::Event { msg, .. } => serde_json::to_writer(buf, &msg.to_event()),
             Record::Log { msg, .. } => serde_json::to_writer(buf, msg),
             Record::Scene { msg, .. } => serde_json::to_writer(buf, msg.as_ref()),
+            Record::FarEndApplied { msg, .. } => serde_json::to_writer(buf, msg),
             Record::ShellShape {
                 log_time_ns,
                 k_per_m,

@@ -20,7 +20,8 @@ pub enum LoopExit {
         /// The silence when the stop began, ms.
         silent_ms: f64,
     },
-    /// A backend error after the retry policy; the safe state was attempted.
+    /// A backend error after the retry policy, or a trip that was not (or could no longer
+    /// be) recovered; the safe state was attempted.
     Fault {
         /// The error.
         error: BackendError,
@@ -65,4 +66,8 @@ pub struct LoopReport {
     pub log_failed: bool,
     /// What the servo did (runs with `[servo]`).
     pub servo: Option<crate::control::ServoReport>,
+    /// Trips of the far end (backend reports and the tick's own stalls).
+    pub trips: u64,
+    /// Recoveries completed (`on_trip = "recover"`).
+    pub recoveries: u64,
 }

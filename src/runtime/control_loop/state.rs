@@ -4,13 +4,14 @@
 use std::time::Instant;
 
 use crate::actuation::ChainOutput;
-use crate::backend::{DacBackend, ErrorKind};
+use crate::backend::{BackendError, DacBackend};
 use crate::log::messages::EventKind;
 use crate::log::{EventDetail, FaultReason, LogSender, Record};
 use crate::runtime::{
     Clock, RuntimeError, TickDecision, TickSchedule, TimingStats, period_ns_for_rate,
 };
 
+use super::supervision::Supervision;
 use super::{LoopExit, LoopReport, LoopSettings};
 
 /// The log queue as the tick sees it: absent, dropping when full, or (virtual time)
@@ -43,12 +44,12 @@ impl Logger<'_> {
         self.sender.is_some_and(LogSender::writer_failed)
     }
 
-    /// A backend `fault` event (no channel).
+    /// A backend `fault` event (no channel): the trip's cause, or the error's kind.
     #[inline]
-    pub(super) fn backend_fault(&self, log_time_ns: u64, t_s: f64, kind: ErrorKind) {
+    pub(super) fn backend_fault(&self, log_time_ns: u64, t_s: f64, error: &BackendError) {
         let detail = EventDetail::Fault {
             channel: None,
-            reason: FaultReason::from(kind),
+            reason: FaultReason::from_error(error),
         };
         self.event(log_time_ns, t_s, EventKind::Fault, detail);
     }
@@ -153,6 +154,8 @@ pub(super) struct LoopState<'a> {
     pub(super) prev_phase: f64,
     /// The servo stopped the run for lost feedback (silence in ms).
     pub(super) feedback_abort: Option<f64>,
+    /// Trips, recovery, the tick's own stall.
+    pub(super) supervision: Supervision,
 }
 
 impl<'a> LoopState<'a> {
@@ -192,6 +195,8 @@ impl<'a> LoopState<'a> {
                 nonfinite_commands: 0,
                 log_failed: false,
                 servo: None,
+                trips: 0,
+                recoveries: 0,
             },
             stats,
             chain: ChainTally::default(),
@@ -199,6 +204,7 @@ impl<'a> LoopState<'a> {
             ramp_in_logged: false,
             prev_phase: phase0_rad,
             feedback_abort: None,
+            supervision: Supervision::default(),
         };
         let lt = state.log_time.at(clock.now_ns(), 0);
         state
@@ -239,7 +245,7 @@ impl<'a> LoopState<'a> {
         if !matches!(self.report.exit, LoopExit::Fault { .. }) {
             if let Err(error) = backend.safe_state() {
                 let lt = self.log_time.at(clock.now_ns(), tick);
-                self.logger.backend_fault(lt, t_s, error.kind);
+                self.logger.backend_fault(lt, t_s, &error);
                 self.report.exit = LoopExit::Fault {
                     error,
                     safe_state_ok: false,
@@ -255,6 +261,8 @@ impl<'a> LoopState<'a> {
         self.report.clamped_ticks = chain.clamped_ticks;
         self.report.slew_limited_ticks = chain.slew_limited_ticks;
         self.report.nonfinite_commands = chain.nonfinite_commands;
+        self.report.trips = self.supervision.trips;
+        self.report.recoveries = self.supervision.recoveries;
         self.report.timing = self.stats.summary();
         self.report
     }
