@@ -28,6 +28,9 @@ const ACTIVE_NS: u64 = 1_000_000_000;
 const STATS_NS: u64 = 500_000_000;
 /// Window of the far end's own loop gaps reported with each applied output.
 const GAP_WINDOW_NS: u64 = 100_000_000;
+/// At most this many reads (4 KiB or one frame each) of what is already waiting before the
+/// timers run.
+const MAX_DRAIN_READS: usize = 64;
 
 /// Input held back by `--fault delay=D`.
 enum Held {
@@ -119,6 +122,7 @@ impl Session {
         let mut reported = (0u64, 0u64);
         let mut session_active = false;
         let mut buf = [0u8; 4096];
+        let bytes_capacity = buf.len();
         let mut last_rx_ns = 0u64;
         let mut last_pass_ns = self.now_ns();
         while !stop.load(Ordering::SeqCst) {
@@ -129,28 +133,46 @@ impl Session {
             let timeout =
                 Duration::from_nanos(next_step.saturating_sub(now).clamp(100_000, 1_000_000));
             self.out.clear();
-            match self.port.recv(&mut buf, timeout) {
-                Received::Nothing => {
-                    if now.saturating_sub(last_rx_ns) > IDLE_NS && self.held.is_empty() {
-                        self.far.on_idle(self.now_ns(), &mut self.out);
+            // Everything already waiting is read before the timers run: after a stall of
+            // this process (the VM descheduling it), the controller's heartbeat may sit
+            // behind a full buffer, and a real module would have seen it on time. Bounded,
+            // so a flood cannot keep the watch from running.
+            let mut timeout = timeout;
+            for _ in 0..MAX_DRAIN_READS {
+                let more = match self.port.recv(&mut buf, timeout) {
+                    Received::Nothing => {
+                        if now.saturating_sub(last_rx_ns) > IDLE_NS && self.held.is_empty() {
+                            self.far.on_idle(self.now_ns(), &mut self.out);
+                        }
+                        false
                     }
+                    Received::Bytes(n) => {
+                        last_rx_ns = self.now_ns();
+                        let bytes = &mut buf[..n];
+                        self.faults.corrupt(bytes);
+                        self.hold_or_handle(Held::Bytes(bytes.to_vec()));
+                        n == bytes_capacity
+                    }
+                    Received::Frame(f) => {
+                        self.hold_or_handle(Held::Frame(f));
+                        true
+                    }
+                    Received::Gone => {
+                        // No controller attached (pseudo-terminal slave closed).
+                        self.far.on_idle(self.now_ns(), &mut self.out);
+                        std::thread::sleep(Duration::from_millis(2));
+                        false
+                    }
+                    Received::Failed(e) => {
+                        eprintln!("hil-sim: {e}");
+                        std::thread::sleep(Duration::from_millis(10));
+                        false
+                    }
+                };
+                if !more {
+                    break;
                 }
-                Received::Bytes(n) => {
-                    last_rx_ns = self.now_ns();
-                    let bytes = &mut buf[..n];
-                    self.faults.corrupt(bytes);
-                    self.hold_or_handle(Held::Bytes(bytes.to_vec()));
-                }
-                Received::Frame(f) => self.hold_or_handle(Held::Frame(f)),
-                Received::Gone => {
-                    // No controller attached (pseudo-terminal slave closed).
-                    self.far.on_idle(self.now_ns(), &mut self.out);
-                    std::thread::sleep(Duration::from_millis(2));
-                }
-                Received::Failed(e) => {
-                    eprintln!("hil-sim: {e}");
-                    std::thread::sleep(Duration::from_millis(10));
-                }
+                timeout = Duration::ZERO;
             }
             self.release_held();
             self.deliver();
