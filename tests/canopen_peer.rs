@@ -199,5 +199,5 @@ fn the_eds_lists_what_the_module_serves() {
             fields.insert(k.to_owned(), v.to_owned());
         }
     }
-    assert_eq!(checked, 39, "entries checked");
+    assert_eq!(checked, 49, "entries checked");
 }

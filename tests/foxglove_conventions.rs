@@ -299,13 +299,40 @@ fn run_json_prints_the_final_summary() {
     assert_eq!(v["last_out_v"], serde_json::json!([0.0, 0.0, 0.0]));
     assert_eq!(v["log"]["path"], log.display().to_string());
     assert_eq!(v["log"]["records_dropped"], 0);
+    assert_eq!(v["log"]["failed"], false);
+    assert_eq!(v["log"]["error"], Value::Null);
     assert_eq!(v["live"], Value::Null);
+    assert_eq!(v["servo"], Value::Null);
+    assert_eq!(v["feedback_lost"], Value::Null);
+    assert_eq!(v["trips"], 0);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         !err.contains("run completed"),
         "the report is the JSON: {err}"
     );
     assert!(text_report.contains("run completed"));
+    // No file at all: no log object.
+    let out = precess()
+        .args([
+            "run",
+            "--virtual-time",
+            "--duration",
+            "1",
+            "--no-log",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert_success(&out);
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["exit"], "completed");
+    assert_eq!(v["log"], Value::Null);
+    // The live view is fed by the log writer: not without a log.
+    let out = precess()
+        .args(["run", "--virtual-time", "--no-log", "--live=127.0.0.1:0"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
 }
 
 #[test]

@@ -205,18 +205,11 @@ fn file_channels(log: &Path) -> Vec<(String, String, String)> {
     v
 }
 
-/// Checks what the `full` client saw against the file of the same run.
-fn check_full_client(c: &Value, log: &Path, hz: f64) {
-    assert_eq!(c["subprotocol"], "foxglove.sdk.v1", "{c:#}");
-    assert_eq!(c["server_name"], "precess");
-    assert_eq!(
-        c["capabilities"],
-        serde_json::json!([]),
-        "read-only: no capability"
-    );
-    // The same topics and schemas as the MCAP file, byte for byte.
-    let topics = c["topics"].as_object().unwrap();
-    let mut advertised: Vec<_> = topics
+/// What the `full` client saw advertised, as (topic, schema name, schema text), sorted.
+fn advertised(c: &Value) -> Vec<(String, String, String)> {
+    let mut v: Vec<_> = c["topics"]
+        .as_object()
+        .unwrap()
         .iter()
         .map(|(t, v)| {
             assert_eq!(v["encoding"], "json", "{t}");
@@ -228,8 +221,22 @@ fn check_full_client(c: &Value, log: &Path, hz: f64) {
             )
         })
         .collect();
-    advertised.sort();
-    assert_eq!(advertised, file_channels(log));
+    v.sort();
+    v
+}
+
+/// Checks what the `full` client saw against the file of the same run.
+fn check_full_client(c: &Value, log: &Path, hz: f64) {
+    assert_eq!(c["subprotocol"], "foxglove.sdk.v1", "{c:#}");
+    assert_eq!(c["server_name"], "precess");
+    assert_eq!(
+        c["capabilities"],
+        serde_json::json!([]),
+        "read-only: no capability"
+    );
+    // The same topics and schemas as the MCAP file, byte for byte.
+    let topics = c["topics"].as_object().unwrap();
+    assert_eq!(advertised(c), file_channels(log));
     for (topic, t) in topics {
         assert_eq!(t["reference"], Value::Null, "{topic}: $ref in the schema");
         assert_eq!(
@@ -403,8 +410,12 @@ fn hil_sim_and_the_controller_both_serve_a_live_view() {
     )
     .unwrap();
     let cfg = cfg.display().to_string();
-    let mut sim =
-        common::hil::HilSim::start_with("serial", &cfg, Some(&sim_log), &["--live=127.0.0.1:0"]);
+    let mut sim = common::hil::HilSim::start_with_options(
+        "serial",
+        &cfg,
+        Some(&sim_log),
+        &["--live=127.0.0.1:0"],
+    );
     let since = Instant::now() - Duration::from_secs(60);
     let (_, line) = sim
         .wait_for(since, Duration::from_secs(10), |l| {
@@ -430,7 +441,7 @@ fn hil_sim_and_the_controller_both_serve_a_live_view() {
             &[
                 "full",
                 &sim_url,
-                "/dac/write,/shell/state,/actuation/command",
+                "/dac/write,/far_end/applied,/shell/state,/actuation/command",
                 "4",
             ],
         )
@@ -446,7 +457,12 @@ fn hil_sim_and_the_controller_both_serve_a_live_view() {
         ),
         (
             &on_sim,
-            &["/dac/write", "/shell/state", "/actuation/command"][..],
+            &[
+                "/dac/write",
+                "/far_end/applied",
+                "/shell/state",
+                "/actuation/command",
+            ][..],
         ),
     ] {
         for t in topics {
@@ -458,6 +474,9 @@ fn hil_sim_and_the_controller_both_serve_a_live_view() {
         assert_eq!(seen["refusals"].as_array().unwrap().len(), 2);
     }
     assert_eq!(on_sim["server_name"], "hil-sim");
+    // Each view advertised exactly its own file's channels (hil-sim's has /far_end/applied).
+    assert_eq!(advertised(&on_ctl), file_channels(&log));
+    assert_eq!(advertised(&on_sim), file_channels(&sim_log));
 }
 
 #[test]
@@ -482,20 +501,9 @@ fn a_servo_run_serves_servo_state_decimated_like_every_per_tick_topic() {
     assert!(summary["servo"].is_object(), "{summary:#}");
     // The servo's channel is advertised like every channel of the file, schema for schema.
     let topics = seen["topics"].as_object().unwrap();
-    let mut advertised: Vec<_> = topics
-        .iter()
-        .map(|(t, v)| {
-            (
-                t.clone(),
-                v["schema_name"].as_str().unwrap().to_owned(),
-                v["schema"].as_str().unwrap().to_owned(),
-            )
-        })
-        .collect();
-    advertised.sort();
     let in_file = file_channels(&log);
     assert!(in_file.iter().any(|c| c.0 == "/servo/state"), "{in_file:?}");
-    assert_eq!(advertised, in_file);
+    assert_eq!(advertised(&seen), in_file);
     for (topic, t) in topics {
         assert_eq!(t["reference"], Value::Null, "{topic}: $ref in the schema");
         assert_eq!(t["compile_error"], Value::Null, "{topic}");

@@ -61,6 +61,11 @@ pub struct Args {
     /// Allow --live on a non-loopback address (anyone who can reach it sees the run).
     #[arg(long, requires = "live")]
     pub live_bind_any: bool,
+    /// Inject a fault (repeatable): reset@T, heartbeat_stop@T[:D], emcy@T, bus_off@T:D,
+    /// stall@T:D, drop=P%, corrupt=P%, delay=D, seed=N (T from the session's first frame;
+    /// docs/safety.md).
+    #[arg(long, value_name = "ITEM")]
+    pub fault: Vec<String>,
     /// The run configuration the controller uses (shell, calibration, CANopen settings).
     pub config: PathBuf,
 }

@@ -4,7 +4,8 @@
 //! ```text
 //! hil-sim --pty | --serial PATH | --can IFACE [--protocol serial|slcan] [--log FILE]
 //!         [--feedback-hz HZ] [--feedback-latency-ms MS] [--feedback-noise-rad RAD]
-//!         [--feedback-seed N] [--feedback-stop-after-s S] [--lag-ms MS] CONFIG
+//!         [--feedback-seed N] [--feedback-stop-after-s S] [--lag-ms MS]
+//!         [--fault ITEM]... CONFIG
 //! ```
 //!
 //! The shell is CONFIG's `[shell]`/`[actuators]` with its `[plant]` overrides; the feedback
@@ -16,15 +17,18 @@
 //! module, [`far_end`]), step amplifier + shell every millisecond of real time ([`plant`]),
 //! send the measured state back at `--feedback-hz`, apply the module's safe state when the
 //! controller's heartbeat / frames stop. Serves one controller after another until
-//! SIGINT/SIGTERM.
+//! SIGINT/SIGTERM. `--fault` injects the faults of [`fault`] (a schedule from each session's
+//! first frame, and rates).
 //!
-//! Standard output, one line each, flushed: the pseudo-terminal path first (`--pty`), then
+//! Standard output, one line each, flushed: the pseudo-terminal path first (`--pty`; the
+//! interface name with `--can`), then
 //! `session ...`, `safe_state reason=... since_last_ms=... volts=[...]`, `recovered`,
 //! `nmt ...`, `sdo ...`, `stats frames=N bad_frames=M` (at most twice a second, when the
-//! counts change). Exit codes ([`args`]): 0 after a signal, 2 bad input, 1 runtime failure.
+//! counts change), `fault ITEM` and `fault_end ...` (`--fault`). Exit codes ([`args`]): 0 after a signal, 2 bad input, 1 runtime failure.
 
 mod args;
 mod far_end;
+mod fault;
 mod log;
 mod plant;
 mod port;
@@ -48,6 +52,7 @@ use far_end::FarEnd;
 use far_end::can::SocketCanEnd;
 use far_end::serial::SerialBridgeEnd;
 use far_end::slcan::SlcanEnd;
+use fault::{FaultPlan, Injector, Wire};
 use plant::Plant;
 use port::Port;
 use session::Session;
@@ -102,6 +107,8 @@ fn open_wire(
     let runtime = |e: precess::backend::BackendError| Failure::Runtime(e.source.to_string());
     if let Some(iface) = &a.can {
         let link = SocketCanLink::open(iface).map_err(runtime)?;
+        // Like the pseudo-terminal's path: the device a controller is given with --port.
+        say(iface);
         return Ok((Port::Can(link), Box::new(SocketCanEnd::new(node, cal))));
     }
     let kind = match protocol {
@@ -179,6 +186,14 @@ fn run(a: Args) -> Result<(), Failure> {
     });
     let (node_id, heartbeat_ms) = node_and_heartbeat(&cfg);
     let node = NodeId::new(node_id).map_err(|e| bad(e.to_string()))?;
+    let plan = FaultPlan::parse(&a.fault).map_err(|e| Failure::BadInput(e.to_string()))?;
+    let wire = match (&a.can, protocol) {
+        (Some(_), _) => Wire::Can,
+        (None, Protocol::Slcan) => Wire::Slcan,
+        (None, Protocol::Serial) => Wire::Serial,
+    };
+    plan.check(wire)
+        .map_err(|e| Failure::BadInput(e.to_string()))?;
 
     // SAFETY: the handler only stores to an atomic.
     unsafe {
@@ -195,14 +210,22 @@ fn run(a: Args) -> Result<(), Failure> {
     }
     let log = log::SimLog::open(a.log.as_deref(), &cfg, live.clone())?;
     let plant = Plant::new(cal, shell, &act, cfg.plant_fidelity(), a.lag_ms);
-    let session = Session::new(port, far, plant, log);
+    let faults = !plan.is_empty();
+    let session = Session::new(port, far, plant, log, Injector::new(plan));
+    if faults {
+        session.event(EventKind::Info, format!("faults {}", a.fault.join(" ")));
+    }
     session.event(
         EventKind::Start,
         format!("hil-sim {protocol:?} node={node} heartbeat_ms={heartbeat_ms}"),
     );
     eprintln!(
-        "hil-sim: {:?} on {}, watchdog {} ms",
-        protocol,
+        "hil-sim: {} on {}, watchdog {} ms",
+        match wire {
+            Wire::Can => "CANopen",
+            Wire::Slcan => "Slcan",
+            Wire::Serial => "Serial",
+        },
         match (&a.can, &a.serial) {
             (Some(c), _) => c.clone(),
             (_, Some(s)) => s.clone(),

@@ -24,6 +24,9 @@ pub struct LogOptions {
     /// Register the `/servo/state` channel (runs with `[servo]`); its records are ignored
     /// otherwise.
     pub servo: bool,
+    /// Register hil-sim's opt-in `/far_end/applied` channel; its records are ignored
+    /// otherwise.
+    pub far_end: bool,
     /// Content of the `config` metadata record, written at creation (e.g. keys `toml` and
     /// `json` holding the validated configuration).
     pub metadata: BTreeMap<String, String>,
@@ -54,6 +57,7 @@ impl Default for LogOptions {
             chunk_size: 1024 * 1024,
             scene: false,
             servo: false,
+            far_end: false,
             metadata: BTreeMap::new(),
             attachments: Vec::new(),
             live: None,

@@ -16,8 +16,8 @@ use super::channels::{Registry, advertise, register};
 use super::error::LogError;
 use super::live::{LiveFeed, LiveStats};
 use super::messages::{
-    ActuationCommand, DacWrite, Event, EventKind, LogLine, LoopTiming, ServoState, ShellMeasured,
-    ShellState,
+    ActuationCommand, DacWrite, Event, EventKind, FarEndApplied, LogLine, LoopTiming, ServoState,
+    ShellMeasured, ShellState,
 };
 use super::options::{CONFIG_METADATA_NAME, LogOptions, LogStats};
 use super::record::{EventDetail, EventRecord, FaultReason, Record};
@@ -199,7 +199,7 @@ impl Drop for LogWriter {
 }
 
 /// Index of each topic's channel in [`FileState::channels`].
-const N_TOPICS: usize = 9;
+const N_TOPICS: usize = 10;
 
 /// Mesh resolution of `/shell/scene`: rings × sectors around the centre.
 const SCENE_RINGS: usize = 12;
@@ -216,6 +216,7 @@ fn topic_index(rec: &Record) -> usize {
         Record::Log { .. } => 6,
         Record::Scene { .. } | Record::ShellShape { .. } => 7,
         Record::ServoState { .. } => 8,
+        Record::FarEndApplied { .. } => 9,
     }
 }
 
@@ -229,7 +230,7 @@ struct FileState {
     mcap_sink_has_reserve: bool,
     /// The first write failure, once it happened.
     failure: Option<Failure>,
-    /// Channel id per topic index (`None`: scene channel not enabled).
+    /// Channel id per topic index (`None`: an opt-in channel not enabled).
     channels: [Option<u16>; N_TOPICS],
     sequences: [u32; N_TOPICS],
     /// Reused JSON buffer.
@@ -296,6 +297,9 @@ impl FileState {
         if options.servo {
             channels[8] = Some(register::<ServoState>(&mut mcap, path)?);
         }
+        if options.far_end {
+            channels[9] = Some(register::<FarEndApplied>(&mut mcap, path)?);
+        }
         mcap.write_metadata(&Metadata {
             name: CONFIG_METADATA_NAME.to_owned(),
             metadata: options.metadata.clone(),
@@ -359,6 +363,7 @@ impl FileState {
             Record::Event { msg, .. } => serde_json::to_writer(buf, &msg.to_event()),
             Record::Log { msg, .. } => serde_json::to_writer(buf, msg),
             Record::Scene { msg, .. } => serde_json::to_writer(buf, msg.as_ref()),
+            Record::FarEndApplied { msg, .. } => serde_json::to_writer(buf, msg),
             Record::ShellShape {
                 log_time_ns,
                 k_per_m,

@@ -15,16 +15,23 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::sync::{Mutex, MutexGuard, OnceLock};
 use std::time::{Duration, Instant};
 
+/// The SocketCAN interface of the VM tests (`tests/vcan/run.sh`).
+pub const VCAN: &str = "vcan0";
+
 /// The tests share 2 cores with real-time loops: one at a time.
 pub fn serial_guard() -> MutexGuard<'static, ()> {
     static M: Mutex<()> = Mutex::new(());
     M.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Path of the `hil-sim` binary (built on first use).
+/// Path of the `hil-sim` binary (built on first use; `HIL_SIM_BIN` names a prebuilt one,
+/// as in the SocketCAN VM of `tests/vcan/run.sh`).
 pub fn hil_sim_bin() -> PathBuf {
     static BIN: OnceLock<PathBuf> = OnceLock::new();
     BIN.get_or_init(|| {
+        if let Some(p) = std::env::var_os("HIL_SIM_BIN") {
+            return PathBuf::from(p);
+        }
         let out = Command::new(env!("CARGO"))
             .args([
                 "build",
@@ -65,18 +72,45 @@ pub struct HilSim {
 impl HilSim {
     /// Starts `hil-sim --pty --protocol P [--log LOG] CONFIG`.
     pub fn start(protocol: &str, config: &str, log: Option<&Path>) -> Self {
-        Self::start_with(protocol, config, log, &[])
+        Self::spawn(protocol, config, log, &[], &[])
     }
 
-    /// Starts `hil-sim --pty --protocol P [--log LOG] EXTRA... CONFIG` (`--feedback-hz 100`,
-    /// `--live 127.0.0.1:PORT`, ...).
-    pub fn start_with(protocol: &str, config: &str, log: Option<&Path>, extra: &[&str]) -> Self {
+    /// [`start`](Self::start) with more options (`--feedback-hz 100`, ...).
+    pub fn start_with_options(
+        protocol: &str,
+        config: &str,
+        log: Option<&Path>,
+        extra: &[&str],
+    ) -> Self {
+        Self::spawn(protocol, config, log, &[], extra)
+    }
+
+    /// Starts `hil-sim --pty --protocol P [--log LOG] [--fault F]... CONFIG`; for the
+    /// protocol `can`, `hil-sim --can vcan0 ...` (its port is then the interface).
+    pub fn start_with(protocol: &str, config: &str, log: Option<&Path>, faults: &[&str]) -> Self {
+        Self::spawn(protocol, config, log, faults, &[])
+    }
+
+    fn spawn(
+        protocol: &str,
+        config: &str,
+        log: Option<&Path>,
+        faults: &[&str],
+        extra: &[&str],
+    ) -> Self {
         let mut cmd = Command::new(hil_sim_bin());
-        cmd.args(["--pty", "--protocol", protocol]);
+        if protocol == "can" {
+            cmd.args(["--can", VCAN]);
+        } else {
+            cmd.args(["--pty", "--protocol", protocol]);
+        }
+        cmd.args(extra);
         if let Some(l) = log {
             cmd.arg("--log").arg(l);
         }
-        cmd.args(extra);
+        for f in faults {
+            cmd.arg("--fault").arg(f);
+        }
         cmd.arg(config)
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .stdout(Stdio::piped())
@@ -96,7 +130,7 @@ impl HilSim {
             .recv_timeout(Duration::from_secs(10))
             .expect("hil-sim printed no pseudo-terminal path");
         assert!(
-            port.starts_with("/dev/"),
+            port.starts_with("/dev/") || port == VCAN,
             "first line is not a path: {port:?}"
         );
         Self {

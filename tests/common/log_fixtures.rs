@@ -1,10 +1,14 @@
 //! Shared fixtures for the MCAP log tests: deterministic records of every kind.
 
+use std::path::Path;
+
 use precess::config::BackendKind;
+use precess::log::read;
 use precess::log::{
     ActuationCommand, DacWrite, EventDetail, EventKind, FaultReason, LogLine, LoopTiming, Record,
-    SceneUpdate, ServoState, ShellMeasured, ShellState, WriteResult,
+    SceneUpdate, ServoState, ShellMeasured, ShellState, Stamped, TopicMessage, WriteResult,
 };
+use serde::de::DeserializeOwned;
 
 /// Log time of tick `i` at 1 kHz, in ns since start (virtual-time convention).
 pub fn log_time(i: u64) -> u64 {
@@ -184,4 +188,24 @@ pub fn records_of_tick(i: u64) -> [Record; 8] {
         Record::log_line(lt, log_line(i)),
         Record::scene(lt, scene(i)),
     ]
+}
+
+/// Every message of `T`'s topic through `precess::log::read`, from a finished file.
+pub fn read_typed<T: TopicMessage + DeserializeOwned>(path: &Path) -> Vec<Stamped<T>> {
+    let mut topic = read::topic::<T>(path).unwrap();
+    let out = topic.by_ref().map(Result::unwrap).collect();
+    topic.require_complete().unwrap();
+    out
+}
+
+/// The messages of [`read_typed`] with their log times checked against the fixtures'.
+pub fn typed_messages<T: TopicMessage + DeserializeOwned>(path: &Path) -> Vec<T> {
+    read_typed::<T>(path)
+        .into_iter()
+        .enumerate()
+        .map(|(i, s)| {
+            assert_eq!(s.log_time_ns, log_time(i as u64), "{} #{i}", T::TOPIC);
+            s.message
+        })
+        .collect()
 }

@@ -1,14 +1,16 @@
 //! The object dictionary the CiA 401 module of [`CanOpenNode`] answers SDO uploads (reads)
-//! from, as described by `config/precess-cia401.eds` (one source of truth for the values is
-//! this file; `tests/canopen_peer.rs` reads the EDS and this dictionary against each other
-//! through a third-party CANopen master).
+//! from, its supervision and readback objects (0x1017, 0x1029, 0x1801, 0x1A01, written by
+//! the master) included, as described by `config/precess-cia401.eds` (one source of truth
+//! for the values is this file; `tests/canopen_peer.rs` reads the EDS and this dictionary
+//! against each other through a third-party CANopen master).
 //!
 //! Only expedited uploads (≤ 4 bytes) exist here: every object is at most an UNSIGNED32.
 
 use super::canopen_node::CanOpenNode;
 use crate::wire::canopen::{
     COB_RPDO2, COB_TPDO1, OBJ_ANALOG_OUTPUT_16, OBJ_ANALOG_OUTPUT_ERROR_MODE,
-    OBJ_ANALOG_OUTPUT_ERROR_VALUE, OBJ_CONSUMER_HEARTBEAT_TIME, SdoData,
+    OBJ_ANALOG_OUTPUT_ERROR_VALUE, OBJ_CONSUMER_HEARTBEAT_TIME, OBJ_ERROR_BEHAVIOUR,
+    OBJ_PRODUCER_HEARTBEAT_TIME, OBJ_TPDO2_COMMUNICATION, OBJ_TPDO2_MAPPING, SdoData,
 };
 
 /// 0x1000 device type: CiA 401 (0x0191) with analog outputs (bit 3 of the additional
@@ -83,6 +85,34 @@ pub fn upload(node: &CanOpenNode, index: u16, subindex: u8) -> Result<SdoData, u
             )),
             _ => Err(ABORT_NO_SUBINDEX),
         },
+        OBJ_PRODUCER_HEARTBEAT_TIME if subindex == 0 => {
+            Ok(SdoData::u16(node.producer_heartbeat_ms()))
+        }
+        OBJ_PRODUCER_HEARTBEAT_TIME => Err(ABORT_NO_SUBINDEX),
+        OBJ_ERROR_BEHAVIOUR => match subindex {
+            0 => Ok(SdoData::u8(1)),
+            1 => Ok(SdoData::u8(node.error_behaviour())),
+            _ => Err(ABORT_NO_SUBINDEX),
+        },
+        // TPDO2, the readback of the applied outputs: configured by the master (disabled,
+        // nothing mapped, at power-on).
+        OBJ_TPDO2_COMMUNICATION => {
+            let (cob_id, transmission_type) = node.tpdo2_communication();
+            match subindex {
+                0 => Ok(SdoData::u8(2)),
+                1 => Ok(SdoData::u32(cob_id)),
+                2 => Ok(SdoData::u8(transmission_type)),
+                _ => Err(ABORT_NO_SUBINDEX),
+            }
+        }
+        OBJ_TPDO2_MAPPING => {
+            let (count, map) = node.tpdo2_mapping();
+            match subindex {
+                0 => Ok(SdoData::u8(count)),
+                1..=3 => Ok(SdoData::u32(map[usize::from(subindex) - 1])),
+                _ => Err(ABORT_NO_SUBINDEX),
+            }
+        }
         OBJ_RPDO2_COMM | OBJ_TPDO1_COMM => {
             let base = if index == OBJ_RPDO2_COMM {
                 COB_RPDO2
@@ -192,5 +222,43 @@ mod tests {
         n.on_frame(&d.encode(), 0).unwrap();
         assert_eq!(value(read(&mut n, 0x6444, 2)).1 as i32, -7);
         assert!(is_upload_request(0x40) && !is_upload_request(0x23));
+        // The supervision and readback objects read back what was written.
+        assert_eq!(value(read(&mut n, 0x1017, 0)).1 & 0xFFFF, 0);
+        assert_eq!(
+            value(read(&mut n, 0x1029, 1)).1 & 0xFF,
+            0,
+            "pre-operational"
+        );
+        assert_eq!(
+            value(read(&mut n, 0x1801, 1)).1,
+            0x8000_0285,
+            "invalid at power-on"
+        );
+        assert_eq!(value(read(&mut n, 0x1A01, 0)).1 & 0xFF, 0);
+        for (index, subindex, data) in [
+            (0x1017, 0, SdoData::u16(100)),
+            (0x1029, 1, SdoData::u8(2)),
+            (0x1A01, 1, SdoData::u32(0x6411_0110)),
+            (0x1A01, 0, SdoData::u8(1)),
+        ] {
+            let d = crate::wire::canopen::SdoDownload {
+                node: n.node(),
+                index,
+                subindex,
+                data,
+            };
+            n.on_frame(&d.encode(), 0).unwrap();
+        }
+        assert_eq!(value(read(&mut n, 0x1017, 0)), (0x4B, 100, 0x1017));
+        assert_eq!(value(read(&mut n, 0x1029, 1)).1 & 0xFF, 2);
+        assert_eq!(value(read(&mut n, 0x1A01, 0)).1 & 0xFF, 1);
+        assert_eq!(value(read(&mut n, 0x1A01, 1)).1, 0x6411_0110);
+        assert!(matches!(
+            read(&mut n, 0x1A01, 4),
+            SdoResponse::Abort {
+                code: ABORT_NO_SUBINDEX,
+                ..
+            }
+        ));
     }
 }
