@@ -161,9 +161,16 @@ pub fn poll_read(fd: i32, buf: &mut [u8], timeout: Duration) -> io::Result<usize
         events: libc::POLLIN,
         revents: 0,
     };
-    let ms = timeout.as_millis().min(i32::MAX as u128) as i32;
-    // SAFETY: one valid pollfd, count 1.
-    let n = unsafe { libc::poll(&mut pfd, 1, ms) };
+    // ppoll, not poll: a timeout under a millisecond (hil-sim's 100 µs) would round to 0 and
+    // spin a core.
+    // Zeroed then set: some targets' timespec has padding fields.
+    // SAFETY: timespec is plain old data; all-zero is a valid value.
+    let mut ts: libc::timespec = unsafe { std::mem::zeroed() };
+    ts.tv_sec = libc::time_t::try_from(timeout.as_secs()).unwrap_or(libc::time_t::MAX);
+    // Below 1e9: fits every target's tv_nsec.
+    ts.tv_nsec = timeout.subsec_nanos() as _;
+    // SAFETY: one valid pollfd, count 1; a valid timespec; no signal mask.
+    let n = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
     if n < 0 {
         let e = io::Error::last_os_error();
         return if e.kind() == io::ErrorKind::Interrupted {
