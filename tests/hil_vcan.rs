@@ -1,8 +1,9 @@
 //! The `can` backend on a real SocketCAN interface (`vcan0`), against the CiA 401 module
 //! of `precess::wire::peer` running on a second socket in a thread (what `hil-sim --can`
-//! runs). Needs kernel CAN: behind the `vcan-tests` feature; `tests/vcan/run.sh` runs it in
-//! a small VM (`ip link add dev vcan0 type vcan; ip link set up vcan0`).
-#![cfg(feature = "vcan-tests")]
+//! runs). Needs kernel CAN, so every test here is `#[ignore]`d on the host (reported as
+//! ignored, never as a pass); `tests/vcan/run.sh` runs this same binary, built by `cargo test
+//! --workspace`, with `--ignored` in a small VM (`ip link add dev vcan0 type vcan; ip link set
+//! up vcan0`).
 
 mod common;
 
@@ -116,6 +117,7 @@ fn settings(node: NodeId) -> CanSettings {
 }
 
 #[test]
+#[ignore = "needs vcan0 (kernel CAN): bash tests/vcan/run.sh runs it in a VM"]
 fn vcan_startup_pdos_feedback_and_heartbeat_loss() {
     let _g = common::hil::serial_guard();
     let node = NodeId::new(5).unwrap();
@@ -241,6 +243,7 @@ fn vcan_startup_pdos_feedback_and_heartbeat_loss() {
 }
 
 #[test]
+#[ignore = "needs vcan0 (kernel CAN): bash tests/vcan/run.sh runs it in a VM"]
 fn vcan_no_module_is_a_timeout() {
     let _g = common::hil::serial_guard();
     let node = NodeId::new(9).unwrap();
@@ -256,6 +259,7 @@ fn vcan_no_module_is_a_timeout() {
 /// `can` backend), both binaries in the VM, checked from both ends' logs like the
 /// pseudo-terminal matrix of `tests/hil_faults.rs` (no `corrupt`: CAN frames carry a CRC).
 #[test]
+#[ignore = "needs vcan0 (kernel CAN): bash tests/vcan/run.sh runs it in a VM"]
 fn vcan_fault_matrix() {
     use common::scenario::{self, Expect};
     const RESET: &[&str] = &["trip_far_end_reset"];
@@ -296,6 +300,7 @@ fn vcan_fault_matrix() {
 /// Red-team case 1 on SocketCAN: the controller stopped for 300 ms; with `recover` it
 /// ramps in from 0 V, the far end never steps.
 #[test]
+#[ignore = "needs vcan0 (kernel CAN): bash tests/vcan/run.sh runs it in a VM"]
 fn vcan_sigstop_recovers_from_0v() {
     use common::scenario;
     let _g = common::hil::serial_guard();
@@ -336,6 +341,7 @@ fn vcan_sigstop_recovers_from_0v() {
 /// A controller killed with frames lost or late on the bus: the module at 0 V within its
 /// watchdog.
 #[test]
+#[ignore = "needs vcan0 (kernel CAN): bash tests/vcan/run.sh runs it in a VM"]
 fn vcan_killed_controller_module_at_0v() {
     common::scenario::killed("can", &["drop=2%", "seed=9"], 0.0);
     common::scenario::killed("can", &["delay=20ms"], 20.0);

@@ -1,11 +1,9 @@
 #!/usr/bin/env bash
-# Runs the SocketCAN tests (tests/hil_vcan.rs, cargo feature `vcan-tests`) against a real
+# Runs the SocketCAN tests (tests/hil_vcan.rs, `#[ignore]`d on the host) against a real
 # `vcan0` inside a small VM, for hosts whose kernel has no CAN (AF_CAN fails with errno 97):
 #
-#   1. builds the test binary statically: x86_64-unknown-linux-musl (rustup target add;
-#      C dependencies through musl-gcc from musl-tools). If that build fails, it says why and
-#      falls back to x86_64-unknown-linux-gnu with `-C target-feature=+crt-static` (also a
-#      static binary);
+#   1. takes the binaries `cargo test --workspace` built (the hil_vcan test binary, precess,
+#      hil-sim: nothing new is compiled after it) and the shared libraries they load (ldd);
 #   2. fetches Debian's kernel (the package linux-image-amd64 depends on) with
 #      `apt-get download`, unpacks only the kernel image and the CAN modules, extracts the
 #      uncompressed vmlinux from the xz payload of vmlinuz (python lzma) for a fast PVH
@@ -13,14 +11,15 @@
 #      never in git;
 #   3. builds a busybox initramfs that loads can, can-raw, can-dev, vcan (in that order),
 #      creates vcan0 and runs the test binary, printing its result lines and
-#      `VCAN-TEST-EXIT=<status>` on the console. The fault matrix runs the real `precess`
-#      and `hil-sim` binaries (built for the same target, stripped) against vcan0: they go
-#      into the initramfs at the paths the test binary knows (`CARGO_BIN_EXE_precess`,
-#      `HIL_SIM_BIN`), with the configs the tests name, under the same repository path;
+#      `VCAN-TEST-EXIT=<status>` on the console. The test binary runs with `--ignored`. The
+#      fault matrix runs the real `precess` and `hil-sim` binaries (stripped) against vcan0:
+#      they go into the initramfs at the paths the test binary knows
+#      (`CARGO_BIN_EXE_precess`, `HIL_SIM_BIN`), with their libraries at the same paths and
+#      the configs the tests name, under the same repository path;
 #   4. boots it with qemu (KVM only if /proc/cpuinfo shows vmx or svm, else TCG), prints the
 #      `cargo test` result lines, and exits with the test binary's status (1 if none).
 #
-# Needs root for apt-get (qemu-system-x86, busybox-static, cpio, musl-tools) when missing.
+# Needs root for apt-get (qemu-system-x86, busybox-static, cpio) when missing.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 ROOT=$PWD
@@ -34,7 +33,6 @@ missing=()
 command -v qemu-system-x86_64 >/dev/null || missing+=(qemu-system-x86)
 [ -x /bin/busybox ] && file -L /bin/busybox 2>/dev/null | grep -q static || missing+=(busybox-static)
 command -v cpio >/dev/null || missing+=(cpio)
-command -v musl-gcc >/dev/null || missing+=(musl-tools)
 command -v file >/dev/null || missing+=(file)
 if [ ${#missing[@]} -gt 0 ]; then
     log "installing ${missing[*]}"
@@ -60,44 +58,21 @@ if not exe:
     sys.exit(1)
 print(exe)'
 }
-build() { # TRIPLE [extra env...]
-    local triple=$1
-    shift
-    env "$@" cargo test --target "$triple" --features vcan-tests --test hil_vcan --no-run \
-        --message-format=json 2>"$CACHE/build-$triple.err" | executable \
-        && env "$@" cargo build --target "$triple" -p hil-sim --bin hil-sim --profile test \
-            2>>"$CACHE/build-$triple.err" >&2
+# The binaries `cargo test --workspace` builds (nothing new to compile after it): the
+# test binary, the precess binary its tests run and hil-sim, each with the shared
+# libraries it loads, copied into the initramfs at the same paths.
+BIN=$(cargo test --test hil_vcan --no-run --message-format=json 2>"$CACHE/build.err" | executable) || {
+    log "building tests/hil_vcan.rs failed (cargo's log: $CACHE/build.err)"
+    exit 1
 }
-BIN=
-PRECESS_EXE=
-HIL_SIM_EXE=
-TRIPLE=x86_64-unknown-linux-musl
-if rustup target list --installed 2>/dev/null | grep -qx "$TRIPLE" || rustup target add "$TRIPLE" >&2; then
-    log "building the test binary for $TRIPLE"
-    if BIN=$(build "$TRIPLE" CC_x86_64_unknown_linux_musl=musl-gcc); then
-        :
-    else
-        BIN=
-        log "the $TRIPLE build failed (compiler errors above; cargo's log: $CACHE/build-$TRIPLE.err)"
-    fi
-else
-    log "rustup cannot install $TRIPLE"
-fi
-if [ -z "$BIN" ]; then
-    TRIPLE=x86_64-unknown-linux-gnu
-    log "falling back to a static glibc build ($TRIPLE, +crt-static)"
-    BIN=$(build "$TRIPLE" RUSTFLAGS="-C target-feature=+crt-static") || {
-        log "the $TRIPLE build failed too (cargo's log: $CACHE/build-$TRIPLE.err)"
-        exit 1
-    }
-fi
-PRECESS_EXE=$TARGET_DIR/$TRIPLE/debug/precess
-HIL_SIM_EXE=$TARGET_DIR/$TRIPLE/debug/hil-sim
+cargo build -p hil-sim --bin hil-sim --profile test 2>>"$CACHE/build.err" >&2 || {
+    log "building hil-sim failed (cargo's log: $CACHE/build.err)"
+    exit 1
+}
+PRECESS_EXE=$TARGET_DIR/debug/precess
+HIL_SIM_EXE=$TARGET_DIR/debug/hil-sim
 for exe in "$BIN" "$PRECESS_EXE" "$HIL_SIM_EXE"; do
-    file "$exe" | grep -q 'statically linked\|static-pie linked' || {
-        log "$exe is not static: $(file "$exe")"
-        exit 1
-    }
+    [ -x "$exe" ] || { log "$exe was not built"; exit 1; }
 done
 log "test binary: $BIN (with $PRECESS_EXE, $HIL_SIM_EXE)"
 
@@ -161,6 +136,12 @@ strip -o "$INITRD/hil-sim" "$HIL_SIM_EXE"
 mkdir -p "$INITRD$(dirname "$PRECESS_EXE")" "$INITRD$ROOT/config" "$INITRD$ROOT/tests/fixtures/hil" \
     "$INITRD$ROOT/target/tmp"
 strip -o "$INITRD$PRECESS_EXE" "$PRECESS_EXE"
+# The dynamic loader and libraries (glibc, libgcc_s) the three binaries load.
+libs() { ldd "$1" | awk '$2 == "=>" && $3 ~ /^\// {print $3} $1 ~ /^\// {print $1}'; }
+for lib in $({ libs "$BIN"; libs "$PRECESS_EXE"; libs "$HIL_SIM_EXE"; } | sort -u); do
+    mkdir -p "$INITRD$(dirname "$lib")"
+    cp -L "$lib" "$INITRD$lib"
+done
 cp config/*.toml "$INITRD$ROOT/config/"
 cp tests/fixtures/hil/*.toml "$INITRD$ROOT/tests/fixtures/hil/"
 cat > "$INITRD/init" <<'INIT'
@@ -174,7 +155,7 @@ done
 ip link add dev vcan0 type vcan && ip link set up vcan0 || echo "VCAN: no vcan0"
 cd /tmp
 export HIL_SIM_BIN=/hil-sim
-/hil_vcan --test-threads=1 --nocapture
+/hil_vcan --ignored --test-threads=1 --nocapture
 echo "VCAN-TEST-EXIT=$?"
 poweroff -f
 INIT
@@ -198,5 +179,5 @@ if [ -z "$status" ]; then
     tail -30 "$CONSOLE" >&2
     exit 1
 fi
-log "test binary exit status $status ($TRIPLE)"
+log "test binary exit status $status"
 exit "$status"
