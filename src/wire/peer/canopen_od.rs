@@ -67,7 +67,13 @@ pub fn upload(node: &CanOpenNode, index: u16, subindex: u8) -> Result<SdoData, u
     };
     match index {
         OBJ_DEVICE_TYPE if subindex == 0 => Ok(SdoData::u32(DEVICE_TYPE)),
-        OBJ_ERROR_REGISTER if subindex == 0 => Ok(SdoData::u8(0)),
+        // Generic + communication error while the heartbeat watch has tripped (what its
+        // EMCY reported), else none.
+        OBJ_ERROR_REGISTER if subindex == 0 => Ok(SdoData::u8(if node.is_tripped() {
+            super::canopen_node::EMCY_REGISTER_COMMUNICATION
+        } else {
+            0
+        })),
         OBJ_DEVICE_TYPE | OBJ_ERROR_REGISTER => Err(ABORT_NO_SUBINDEX),
         OBJ_IDENTITY => match subindex {
             0 => Ok(SdoData::u8(4)),
@@ -176,6 +182,34 @@ mod tests {
         .unwrap();
         let step = n.on_frame(&frame, 0).unwrap();
         decode_sdo_response(&step.reply.unwrap()).unwrap()
+    }
+
+    #[test]
+    fn error_register_shows_a_communication_error_while_tripped() {
+        use crate::wire::canopen::{NmtState, SdoDownload, encode_heartbeat};
+        const MS: u64 = 1_000_000;
+        let mut n = CanOpenNode::new(NodeId::new(5).unwrap(), cal());
+        let byte = |r: SdoResponse| match r {
+            SdoResponse::Other { data, .. } => data[0],
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(byte(read(&mut n, 0x1001, 0)), 0);
+        // Consumer heartbeat: producer 127, 200 ms.
+        let d = SdoDownload {
+            node: n.node(),
+            index: 0x1016,
+            subindex: 1,
+            data: SdoData::u32((127 << 16) | 200),
+        };
+        n.on_frame(&d.encode(), 0).unwrap();
+        let hb = encode_heartbeat(NodeId::new(127).unwrap(), NmtState::Operational);
+        n.on_frame(&hb, 0).unwrap();
+        n.poll(300 * MS);
+        assert!(n.is_tripped());
+        assert_eq!(byte(read(&mut n, 0x1001, 0)), 0x11);
+        n.on_frame(&hb, 310 * MS).unwrap();
+        assert!(!n.is_tripped());
+        assert_eq!(byte(read(&mut n, 0x1001, 0)), 0);
     }
 
     #[test]
