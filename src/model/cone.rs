@@ -83,17 +83,7 @@ impl Cone {
         let s_minus = (1.0 - nu / sb).sqrt();
         let s_shear = ((1.0 - nu) * alpha).sqrt();
         // κ = M k with k = (k11, k22, g = 2k12)  (eq:ccoorho).
-        let to_kappa = Matrix3::new(
-            s_plus * 0.5,
-            s_plus * 0.5 * sb,
-            0.0,
-            -s_minus * 0.5,
-            s_minus * 0.5 * sb,
-            0.0,
-            0.0,
-            0.0,
-            0.5 * s_shear,
-        );
+        let to_kappa = super::frame::orthotropic_to_kappa(&material);
         Self {
             a,
             b,

@@ -122,9 +122,10 @@ fn refine(h: &Matrix3<f64>, v: Matrix3<f64>, lambda: [f64; 3]) -> (Matrix3<f64>,
     (v_new, lambda_new)
 }
 
-/// The map of the paper's eq:ccoorho for the orthotropic part (used only to order and sign
-/// the eigenvectors).
-fn orthotropic_to_kappa(m: &Material) -> Matrix3<f64> {
+/// The map of the paper's eq:ccoorho, κ = M k, for the orthotropic part of `m`: the cone's
+/// coordinates of an orthotropic D, and here what orders and signs the rotated frame's
+/// eigenvectors.
+pub(super) fn orthotropic_to_kappa(m: &Material) -> Matrix3<f64> {
     let sb = m.beta.sqrt();
     let s_plus = (1.0 + m.nu / sb).sqrt();
     let s_minus = (1.0 - m.nu / sb).sqrt();
