@@ -248,6 +248,20 @@ fn inputs(count: usize) -> (Cone, Vec<Potential>) {
     (act.cone, pots)
 }
 
+/// Time per tracker step along `ks` (restarted at `ks[0]` after the last), ns.
+fn tracker_step_ns(cone: Cone, ks: &[[f64; 3]]) -> f64 {
+    let ticks = ks.len() - 1;
+    let mut tr = QuasiStaticTracker::at_global_minimum(cone, ks[0]);
+    let mut i = 0usize;
+    time_per_call(ticks, |_| {
+        i = i % ticks + 1;
+        if i == 1 {
+            tr = QuasiStaticTracker::at_global_minimum(cone, ks[0]);
+        }
+        black_box(tr.step(black_box(ks[i])));
+    })
+}
+
 fn time_per_call(calls: usize, mut f: impl FnMut(usize)) -> f64 {
     // Warm up, then take the best of three passes (least disturbed by the other core).
     for i in 0..calls.min(1000) {
@@ -347,15 +361,7 @@ pub fn run(count: usize) -> ModelBenchReport {
             track_err = track_err.max(e);
         }
     }
-    let mut tr = QuasiStaticTracker::at_global_minimum(cone, kbars[0]);
-    let mut i = 0usize;
-    let step_ns = time_per_call(ticks, |_| {
-        i = i % ticks + 1;
-        if i == 1 {
-            tr = QuasiStaticTracker::at_global_minimum(cone, kbars[0]);
-        }
-        black_box(tr.step(black_box(kbars[i])));
-    });
+    let step_ns = tracker_step_ns(cone, &kbars);
     table.push(WorkPrecisionRow {
         method: "tracker step (1 kHz, pi/30)".into(),
         tolerance: crate::model::tracker::FOLD_RESOLUTION,
@@ -445,15 +451,7 @@ fn general_rows(count: usize, table: &mut Vec<WorkPrecisionRow>) -> (f64, f64, f
             track_err = track_err.max(e);
         }
     }
-    let mut tr = QuasiStaticTracker::at_global_minimum(cone, ks[0]);
-    let mut i = 0usize;
-    let step_ns = time_per_call(ticks, |_| {
-        i = i % ticks + 1;
-        if i == 1 {
-            tr = QuasiStaticTracker::at_global_minimum(cone, ks[0]);
-        }
-        black_box(tr.step(black_box(ks[i])));
-    });
+    let step_ns = tracker_step_ns(cone, &ks);
     table.push(WorkPrecisionRow {
         method: "general-D tracker step (1 kHz, pi/30)".into(),
         tolerance: crate::model::tracker::FOLD_RESOLUTION,
