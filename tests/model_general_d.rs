@@ -7,6 +7,8 @@
 //! φ ∈ [0, π) and bisection to the last bit; the global minimum by brute-force minimisation
 //! of U on a fine grid; stability from U itself (second difference).
 
+mod common;
+
 use std::f64::consts::PI;
 
 use precess::model::{Cone, Equilibria, Material, Potential, equilibria, equilibria_of};
@@ -81,31 +83,10 @@ impl Reference {
     /// Zeros of F on [off, off + π): dense scan + bisection to the last bit.
     fn roots(&self, samples: usize) -> Vec<f64> {
         let off = 0.123_456_789;
-        let mut out = Vec::new();
-        let f = |t: f64| self.f(t + off);
-        let (mut ta, mut fa) = (0.0, f(0.0));
-        for i in 1..=samples {
-            let tb = PI * i as f64 / samples as f64;
-            let fb = f(tb);
-            if (fa < 0.0) != (fb < 0.0) {
-                let (mut lo, mut hi) = (ta, tb);
-                loop {
-                    let m = 0.5 * (lo + hi);
-                    if m <= lo || m >= hi {
-                        break;
-                    }
-                    if (f(m) < 0.0) == (fa < 0.0) {
-                        lo = m
-                    } else {
-                        hi = m
-                    }
-                }
-                out.push((0.5 * (lo + hi) + off).rem_euclid(PI));
-            }
-            ta = tb;
-            fa = fb;
-        }
-        out
+        common::uc_reference::scan_bisect(|t| self.f(t + off), PI, samples)
+            .into_iter()
+            .map(|t| (t + off).rem_euclid(PI))
+            .collect()
     }
     /// Global minimum of U by brute force on `n` grid points, refined by golden section.
     fn global_min(&self, n: usize) -> (f64, f64) {

@@ -390,31 +390,10 @@ fn amplitudes_exactly_at_thresholds() {
 /// Roots of the second of eq:kmtheta by a dense scan + bisection on [off, off + 2π) (the
 /// window starts off the roots θ = 0, π that uniaxial targets put exactly on a sample).
 fn scan_roots_offset(a: f64, b: f64, kk: [f64; 3], n: usize, off: f64) -> Vec<f64> {
-    let f = |t: f64| r::kmtheta_residual(a, b, kk, t + off);
-    let mut out = Vec::new();
-    let (mut ta, mut fa) = (0.0, f(0.0));
-    for i in 1..=n {
-        let tb = TAU * i as f64 / n as f64;
-        let fb = f(tb);
-        if (fa < 0.0) != (fb < 0.0) {
-            let (mut lo, mut hi) = (ta, tb);
-            for _ in 0..200 {
-                let m = 0.5 * (lo + hi);
-                if m <= lo || m >= hi {
-                    break;
-                }
-                if (f(m) < 0.0) == (fa < 0.0) {
-                    lo = m
-                } else {
-                    hi = m
-                }
-            }
-            out.push((0.5 * (lo + hi) + off).rem_euclid(TAU));
-        }
-        ta = tb;
-        fa = fb;
-    }
-    out
+    r::scan_bisect(|t| r::kmtheta_residual(a, b, kk, t + off), TAU, n)
+        .into_iter()
+        .map(|t| (t + off).rem_euclid(TAU))
+        .collect()
 }
 
 /// Reference κm of the first of eq:kmtheta (linear in κ̄: no overflow at any scale).

@@ -41,11 +41,16 @@ pub fn energy(a: f64, b: f64, kb: [f64; 3], theta: f64) -> f64 {
 
 /// Roots of the second of eq:kmtheta by a dense scan (n points) and bisection.
 pub fn scan_roots(a: f64, b: f64, kb: [f64; 3], n: usize) -> Vec<f64> {
-    let f = |t: f64| kmtheta_residual(a, b, kb, t);
+    scan_bisect(|t| kmtheta_residual(a, b, kb, t), TAU, n)
+}
+
+/// Zeros of `f` on [0, period): a dense scan of `n` intervals, each sign change bisected to
+/// the last bit (an exact zero at a sample is a root).
+pub fn scan_bisect(f: impl Fn(f64) -> f64, period: f64, n: usize) -> Vec<f64> {
     let mut out = Vec::new();
     let (mut ta, mut fa) = (0.0, f(0.0));
     for i in 1..=n {
-        let tb = TAU * i as f64 / n as f64;
+        let tb = period * i as f64 / n as f64;
         let fb = f(tb);
         if fa == 0.0 {
             out.push(ta);
