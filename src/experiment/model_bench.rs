@@ -248,6 +248,14 @@ fn inputs(count: usize) -> (Cone, Vec<Potential>) {
     (act.cone, pots)
 }
 
+/// The bench's tracker path: one minute of k̄ at 1 kHz, ω = π/30, V̄ = 1500 V.
+fn tracker_path(act: &CardioidActuation) -> Vec<[f64; 3]> {
+    let rate = std::f64::consts::PI / 30.0;
+    (0..=60_000usize)
+        .map(|i| act.kbar(1500.0, rate * i as f64 / 1000.0))
+        .collect()
+}
+
 /// Time per tracker step along `ks` (restarted at `ks[0]` after the last), ns.
 fn tracker_step_ns(cone: Cone, ks: &[[f64; 3]]) -> f64 {
     let ticks = ks.len() - 1;
@@ -342,11 +350,7 @@ pub fn run(count: usize) -> ModelBenchReport {
     // Tracker step at 1 kHz, ω = π/30, V̄ = 1500 V; error against a reference polished root.
     let shell = ShellParams::paper();
     let act = CardioidActuation::new(&shell, &ActuatorParams::paper());
-    let rate = std::f64::consts::PI / 30.0;
-    let ticks = 60_000usize;
-    let kbars: Vec<[f64; 3]> = (0..=ticks)
-        .map(|i| act.kbar(1500.0, rate * i as f64 / 1000.0))
-        .collect();
+    let kbars = tracker_path(&act);
     let mut tr = QuasiStaticTracker::at_global_minimum(cone, kbars[0]);
     let mut track_err: f64 = 0.0;
     for (i, k) in kbars.iter().enumerate().skip(1) {
@@ -431,11 +435,7 @@ fn general_rows(count: usize, table: &mut Vec<WorkPrecisionRow>) -> (f64, f64, f
         ns_per_call: eq_ns,
         max_error_rad: err,
     });
-    let rate = std::f64::consts::PI / 30.0;
-    let ticks = 60_000usize;
-    let ks: Vec<[f64; 3]> = (0..=ticks)
-        .map(|i| act.kbar(1500.0, rate * i as f64 / 1000.0))
-        .collect();
+    let ks = tracker_path(&act);
     let mut tr = QuasiStaticTracker::at_global_minimum(cone, ks[0]);
     let mut track_err: f64 = 0.0;
     for (i, k) in ks.iter().enumerate().skip(1) {
