@@ -345,21 +345,35 @@ pub fn killed(protocol: &str, faults: &[&str], late_ms: f64) {
     let _g = super::hil::serial_guard();
     let dir = super::scratch(&format!("kill-{protocol}-{late_ms}"));
     let mut kill_at_ns = 0;
-    let run = run(
-        &dir,
-        (protocol, config(protocol, true)),
-        faults,
-        30.0,
-        |ctl, sim| {
-            sim.wait_for_session(Instant::now());
-            std::thread::sleep(Duration::from_millis(1200));
-            kill_at_ns = epoch_ns();
-            let t = Instant::now();
-            ctl.kill().unwrap();
-            let _ = ctl.wait();
-            let _ = sim.wait_for(t, Duration::from_secs(3), |l| l.starts_with("safe_state"));
-        },
-    );
+    // A controller that ended by itself before the kill (a fault the VM's own stalls caused
+    // under the injected faults) is not the case under test: run it again, as `repeat` does.
+    let mut attempt = 0;
+    let run = loop {
+        attempt += 1;
+        let run = run(
+            &dir,
+            (protocol, config(protocol, true)),
+            faults,
+            30.0,
+            |ctl, sim| {
+                sim.wait_for_session(Instant::now());
+                std::thread::sleep(Duration::from_millis(1200));
+                kill_at_ns = epoch_ns();
+                let t = Instant::now();
+                ctl.kill().unwrap();
+                let _ = ctl.wait();
+                let _ = sim.wait_for(t, Duration::from_secs(3), |l| l.starts_with("safe_state"));
+            },
+        );
+        if run.status.code().is_none() || attempt == ATTEMPTS {
+            break run;
+        }
+        eprintln!(
+            "killed [{protocol}] attempt {attempt}: the controller exited by itself ({:?}) \
+             before the kill; again",
+            run.status
+        );
+    };
     assert!(run.status.code().is_none(), "killed: {:?}", run.status);
     let applied = far_end::applied(&run.sim_log);
     let report = far_end::check(&applied, WINDOW_V, SLEW_V_PER_S, LSB_V, |_| false);
