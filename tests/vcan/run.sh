@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Runs the SocketCAN tests (tests/hil_vcan.rs, `#[ignore]`d on the host) against a real
+# Runs the SocketCAN tests (tests/it/hil_vcan.rs, `#[ignore]`d on the host) against a real
 # `vcan0` inside a small VM, for hosts whose kernel has no CAN (AF_CAN fails with errno 97):
 #
-#   1. takes the binaries `cargo test --workspace` built (the hil_vcan test binary, precess,
+#   1. takes the binaries `cargo test --workspace` built (the `it` test binary, precess,
 #      hil-sim: nothing new is compiled after it) and the shared libraries they load (ldd);
 #   2. fetches Debian's kernel (the package linux-image-amd64 depends on) with
 #      `apt-get download`, unpacks only the kernel image and the CAN modules, extracts the
@@ -11,7 +11,8 @@
 #      never in git;
 #   3. builds a busybox initramfs that loads can, can-raw, can-dev, vcan (in that order),
 #      creates vcan0 and runs the test binary, printing its result lines and
-#      `VCAN-TEST-EXIT=<status>` on the console. The test binary runs with `--ignored`. The
+#      `VCAN-TEST-EXIT=<status>` on the console. The test binary runs its `hil_vcan::` tests
+#      with `--ignored`. The
 #      fault matrix runs the real `precess` and `hil-sim` binaries (stripped) against vcan0:
 #      they go into the initramfs at the paths the test binary knows
 #      (`CARGO_BIN_EXE_precess`, `HIL_SIM_BIN`), with their libraries at the same paths and
@@ -50,7 +51,7 @@ for line in sys.stdin:
         m = json.loads(line)
     except ValueError:
         continue
-    if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] == "hil_vcan":
+    if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] == "it":
         exe = m["executable"]
     elif m.get("reason") == "compiler-message" and m["message"].get("level") == "error":
         sys.stderr.write(m["message"].get("rendered") or m["message"].get("message", "") + "\n")
@@ -61,12 +62,8 @@ print(exe)'
 # The binaries `cargo test --workspace` builds (nothing new to compile after it): the
 # test binary, the precess binary its tests run and hil-sim, each with the shared
 # libraries it loads, copied into the initramfs at the same paths.
-BIN=$(cargo test --test hil_vcan --no-run --message-format=json 2>"$CACHE/build.err" | executable) || {
-    log "building tests/hil_vcan.rs failed (cargo's log: $CACHE/build.err)"
-    exit 1
-}
-cargo build -p hil-sim --bin hil-sim --profile test 2>>"$CACHE/build.err" >&2 || {
-    log "building hil-sim failed (cargo's log: $CACHE/build.err)"
+BIN=$(cargo test --test it --no-run --message-format=json 2>"$CACHE/build.err" | executable) || {
+    log "building tests/it failed (cargo's log: $CACHE/build.err)"
     exit 1
 }
 PRECESS_EXE=$TARGET_DIR/debug/precess
@@ -131,7 +128,7 @@ for m in net/can/can net/can/can-raw drivers/net/can/dev/can-dev drivers/net/can
     fi
 done
 # Stripped: the debug info would not fit the VM's memory.
-strip -o "$INITRD/hil_vcan" "$BIN"
+strip -o "$INITRD/it" "$BIN"
 strip -o "$INITRD/hil-sim" "$HIL_SIM_EXE"
 mkdir -p "$INITRD$(dirname "$PRECESS_EXE")" "$INITRD$ROOT/config" "$INITRD$ROOT/tests/fixtures/hil" \
     "$INITRD$ROOT/target/tmp"
@@ -155,7 +152,7 @@ done
 ip link add dev vcan0 type vcan && ip link set up vcan0 || echo "VCAN: no vcan0"
 cd /tmp
 export HIL_SIM_BIN=/hil-sim
-/hil_vcan --ignored --test-threads=1 --nocapture
+/it --ignored --test-threads=1 --nocapture hil_vcan::
 echo "VCAN-TEST-EXIT=$?"
 poweroff -f
 INIT

@@ -4,7 +4,7 @@
 //! terminating signal ramps down and finishes the log, and a hung tick cannot make SIGTERM
 //! useless. Safety is checked from the far end (`hil-sim`'s log) where a device is involved.
 
-mod common;
+use crate::common;
 
 use std::io::Read as _;
 use std::os::unix::process::CommandExt as _;

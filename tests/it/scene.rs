@@ -1,6 +1,6 @@
 //! The lab scenes on the paper's prototype: the numbers they show and the files they write.
 
-mod common;
+use crate::common;
 
 use std::f64::consts::{PI, TAU};
 

@@ -11,7 +11,7 @@
 //! stalls) is followed by a fresh one for the rest of the time; every fault of the schedule
 //! restarts with each session (hil-sim's schedule counts from a session's first frame).
 
-mod common;
+use crate::common;
 
 use std::time::{Duration, Instant};
 

@@ -2,7 +2,7 @@
 //! (summary.json, thresholds against `uc threshold`, SVG figures, finished MCAPs), a rerun
 //! that skips finished runs, a run redone after an "interruption", and bad input (exit 2).
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

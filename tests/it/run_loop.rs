@@ -1,7 +1,7 @@
 //! The control loop in virtual time: 1e7 ticks without phase drift, bit-identical runs,
 //! the soft stop on a signal, and the fault path of a failing backend.
 
-mod common;
+use crate::common;
 
 use std::f64::consts::PI;
 

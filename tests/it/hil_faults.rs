@@ -12,7 +12,7 @@
 //! whose expectation is not met for that reason is repeated (at most [`ATTEMPTS`] times);
 //! the safety checks hold on every attempt.
 
-mod common;
+use crate::common;
 
 use std::time::{Duration, Instant};
 

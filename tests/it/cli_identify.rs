@@ -1,7 +1,7 @@
 //! `precess identify` and `precess scene` through the binary: JSON shapes, the config round
 //! trip (identify → config → prediction) and bad input (exit 2 naming the flag).
 
-mod common;
+use crate::common;
 
 use std::process::Output;
 

@@ -2,7 +2,7 @@
 //! `precess::log::read`, the summary section with the `mcap` crate), SIGINT on a real-time run (finished file ending at 0 V), two signals,
 //! SIGKILL (streaming reader recovers the flushed chunks), bad config (exit 2).
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::{Child, Stdio};

@@ -2,7 +2,7 @@
 //! crate (streaming and indexed readers), `precess::log::read` and `summarize` read back;
 //! truncated files from killed runs; a full queue counted in the file.
 
-mod common;
+use crate::common;
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;

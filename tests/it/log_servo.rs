@@ -1,6 +1,6 @@
 //! `/servo/state` in the MCAP log: opt-in, its schema, read back typed and summarised.
 
-mod common;
+use crate::common;
 
 use common::log_fixtures::*;
 use common::scratch;

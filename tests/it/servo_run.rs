@@ -5,7 +5,7 @@
 //! unreachable reference (exit 2, nothing output) and lost feedback (hold, then a soft stop
 //! to 0 V, exit 1, a finished log).
 
-mod common;
+use crate::common;
 
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};

@@ -2,7 +2,7 @@
 //! paper's ImageJ CSV, the JSON fit, `--write` (the written config loads and carries the
 //! fitted values), `--figure`, and bad CSVs → exit 2 naming the line.
 
-mod common;
+use crate::common;
 
 use std::f64::consts::{PI, TAU};
 use std::path::PathBuf;

@@ -4,12 +4,9 @@
 //! a noisy late sensor, a plant that folds, servo snaps, bands and `/servo/state` — so every
 //! allocation is set-up or tear-down.
 
-mod common;
+use crate::common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicU64, Ordering};
-
+use common::alloc::thread_allocations;
 use precess::actuation::{Actuator, Cardioid, Envelope, Limits, SafetyChain};
 use precess::backend::sim::{SimBackend, SimFidelity};
 use precess::log::{LogOptions, LogWriter};
@@ -19,36 +16,6 @@ use precess::runtime::VirtualClock;
 use precess::runtime::control_loop::{
     LoopOptions, LoopSettings, Progress, StopSignal, run_loop, run_servo_loop,
 };
-
-struct Counting;
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.with(|c| c.get()) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.with(|c| c.get()) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// The count is one global: the tests take turns.
-static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// Allocations made by `run_loop` for a run of `plateau_s` seconds at 1 kHz, with the
 /// amplitude between V̄* and V̄** (snaps) and limits that clamp channel peaks.
@@ -83,8 +50,7 @@ fn allocations_for(plateau_s: f64, fidelity: SimFidelity) -> (u64, u64) {
     };
     let (stop, progress) = (StopSignal::new(), Progress::new());
     let mut clock = VirtualClock::new();
-    ALLOCS.store(0, Ordering::SeqCst);
-    COUNTING.with(|c| c.set(true));
+    let before = thread_allocations();
     let report = run_loop(
         &mut clock,
         &mut backend,
@@ -95,8 +61,7 @@ fn allocations_for(plateau_s: f64, fidelity: SimFidelity) -> (u64, u64) {
         &progress,
     )
     .unwrap();
-    COUNTING.with(|c| c.set(false));
-    let n = ALLOCS.load(Ordering::SeqCst);
+    let n = thread_allocations() - before;
     writer.finish().unwrap();
     let _ = std::fs::remove_dir_all(&dir);
     assert!(
@@ -108,7 +73,6 @@ fn allocations_for(plateau_s: f64, fidelity: SimFidelity) -> (u64, u64) {
 
 #[test]
 fn tick_path_allocates_nothing() {
-    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     for fidelity in [
         SimFidelity::QuasiStatic,
         SimFidelity::Dynamic {
@@ -164,8 +128,7 @@ fn servo_allocations_for(turns: f64) -> (u64, u64) {
     );
     let (stop, progress) = (StopSignal::new(), Progress::new());
     let mut clock = VirtualClock::new();
-    ALLOCS.store(0, Ordering::SeqCst);
-    COUNTING.with(|c| c.set(true));
+    let before = thread_allocations();
     let report = run_servo_loop(
         &mut clock,
         backend.as_mut(),
@@ -176,8 +139,7 @@ fn servo_allocations_for(turns: f64) -> (u64, u64) {
         &stop,
         &progress,
     );
-    COUNTING.with(|c| c.set(false));
-    let n = ALLOCS.load(Ordering::SeqCst);
+    let n = thread_allocations() - before;
     let report = report.unwrap();
     writer.finish().unwrap();
     let _ = std::fs::remove_dir_all(&dir);
@@ -186,7 +148,6 @@ fn servo_allocations_for(turns: f64) -> (u64, u64) {
 
 #[test]
 fn servo_tick_path_allocates_nothing() {
-    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let (short, _) = servo_allocations_for(0.5);
     let (long, snaps) = servo_allocations_for(4.0);
     assert!(

@@ -5,7 +5,7 @@
 //! --workspace`, with `--ignored` in a small VM (`ip link add dev vcan0 type vcan; ip link set
 //! up vcan0`).
 
-mod common;
+use crate::common;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};

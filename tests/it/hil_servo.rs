@@ -3,7 +3,7 @@
 //! 20 ms late, noisy), the plant is hil-sim's (α 1.10), not the controller's model. And
 //! hil-sim told to stop sending feedback: the servo holds, then stops at 0 V (exit 1).
 
-mod common;
+use crate::common;
 
 use std::time::{Duration, Instant};
 

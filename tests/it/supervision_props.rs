@@ -20,7 +20,7 @@ use precess::runtime::control_loop::{
 use precess::wire::readback::{READBACK_TOLERANCE_CODES, ReadbackMonitor};
 use proptest::prelude::*;
 
-mod common;
+use crate::common;
 
 fn actuator(amplitude_v: f64, ramp_in_ticks: u64, slew_v_per_s: f64) -> Actuator {
     let w = Cardioid {

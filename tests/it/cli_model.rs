@@ -2,7 +2,7 @@
 //! non-orthotropic fields, `--d13/--d23`, their validation (exit 2 naming the flag) and the
 //! scale extremes of issue 12.
 
-mod common;
+use crate::common;
 
 use std::process::{Command, Output};
 

@@ -1,61 +1,32 @@
 //! Helpers of the hardware-in-the-loop tests: the `hil-sim` binary, a running `hil-sim` with
 //! its stdout lines, the controller against it, a raw peer on the pseudo-terminal.
 //!
-//! Locating `hil-sim`: cargo exposes `CARGO_BIN_EXE_<name>` only for binaries of the package
-//! under test, and `hil-sim` is another workspace member. So the first test that needs it
-//! runs `$CARGO build -p hil-sim --profile test --message-format=json` (the `test` profile
-//! reuses the `precess` library already built for these tests; cargo releases its build
-//! lock before it runs tests) and takes the path from the `executable` field. The same
-//! target directory and environment as the running `cargo test` are used.
+//! `hil-sim` is a binary of the `precess` package (its sources in `hil-sim/`), so cargo
+//! builds it with the tests and names it in `CARGO_BIN_EXE_hil-sim`.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
-use std::sync::{Mutex, MutexGuard, OnceLock};
 use std::time::{Duration, Instant};
 
 /// The SocketCAN interface of the VM tests (`tests/vcan/run.sh`).
 pub const VCAN: &str = "vcan0";
 
-/// The tests share 2 cores with real-time loops: one at a time.
-pub fn serial_guard() -> MutexGuard<'static, ()> {
-    static M: Mutex<()> = Mutex::new(());
-    M.lock().unwrap_or_else(|e| e.into_inner())
+/// The tests share 2 cores with real-time loops: one at a time, alone on the machine
+/// ([`super::exclusive`]).
+pub fn serial_guard() -> std::sync::RwLockWriteGuard<'static, ()> {
+    super::exclusive()
 }
 
-/// Path of the `hil-sim` binary (built on first use; `HIL_SIM_BIN` names a prebuilt one,
-/// as in the SocketCAN VM of `tests/vcan/run.sh`).
+/// Path of the `hil-sim` binary: the one cargo built for these tests
+/// (`CARGO_BIN_EXE_hil-sim`), or `HIL_SIM_BIN` (a prebuilt one, as in the SocketCAN VM of
+/// `tests/vcan/run.sh`).
 pub fn hil_sim_bin() -> PathBuf {
-    static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
-        if let Some(p) = std::env::var_os("HIL_SIM_BIN") {
-            return PathBuf::from(p);
-        }
-        let out = Command::new(env!("CARGO"))
-            .args([
-                "build",
-                "-p",
-                "hil-sim",
-                "--bin",
-                "hil-sim",
-                "--profile",
-                "test",
-                "--message-format=json",
-            ])
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .stderr(Stdio::inherit())
-            .output()
-            .expect("run cargo build -p hil-sim");
-        assert!(out.status.success(), "cargo build -p hil-sim failed");
-        String::from_utf8_lossy(&out.stdout)
-            .lines()
-            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-            .filter_map(|v| v.get("executable")?.as_str().map(PathBuf::from))
-            .next_back()
-            .expect("cargo reported no hil-sim executable")
-    })
-    .clone()
+    std::env::var_os("HIL_SIM_BIN").map_or_else(
+        || PathBuf::from(env!("CARGO_BIN_EXE_hil-sim")),
+        PathBuf::from,
+    )
 }
 
 /// A running `hil-sim --pty` and its stdout lines.

@@ -2,7 +2,7 @@
 //! against an independent dense scan + bisection of the paper's equation (written in
 //! `tests/common/uc_reference.rs`). Cases: `PROPTEST_CASES` (default 3000).
 
-mod common;
+use crate::common;
 
 use common::uc_reference as r;
 use precess::model::{Cone, Material, Potential, equilibria, equilibria_of};

@@ -15,23 +15,22 @@
 //! PREEMPT_NONE VM the client's and the loopback's kernel work measurably delays some
 //! wake-ups (docs/live-view.md gives the figures), while the tick's work is unchanged.
 
-mod common;
+use crate::common;
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::OnceLock;
 use std::sync::mpsc::{Receiver, channel};
-use std::sync::{Mutex, MutexGuard, OnceLock};
 use std::time::{Duration, Instant};
 
 use common::process::{precess, wait_or_fail};
 use common::{repo, scratch};
 use serde_json::Value;
 
-/// One at a time: the runs are real time on 2 cores.
-fn serial() -> MutexGuard<'static, ()> {
-    static M: Mutex<()> = Mutex::new(());
-    M.lock().unwrap_or_else(|e| e.into_inner())
+/// One at a time, alone on the machine: the runs are real time on 2 cores.
+fn serial() -> std::sync::RwLockWriteGuard<'static, ()> {
+    common::exclusive()
 }
 
 /// The client's directory (set up once), or `None` when node/npm are missing and not

@@ -2,7 +2,7 @@
 //! (SPEC §3), each its own test. References are written in `tests/common/uc_reference.rs`
 //! from the paper's equations, independently of `precess::model`.
 
-mod common;
+use crate::common;
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 

@@ -3,7 +3,7 @@
 //! attachments; and the command-line habits: `-v`/`-q`/`RUST_LOG`, `run --json`,
 //! `completions`, `man`.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::Path;

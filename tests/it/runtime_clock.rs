@@ -3,43 +3,12 @@
 //!
 //! Timing assertions are sanity bounds only: this VM stalls 47–300 ms at times.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use precess::runtime::{
     Clock, MonotonicClock, OverrunPolicy, TickDecision, TickSchedule, TimingStats, VirtualClock,
 };
 
-/// Counts allocations per thread, so parallel tests do not disturb each other.
-struct CountingAlloc;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: forwards to the system allocator; only bumps a thread-local counter (const
-// initialised, no destructor, so it never allocates itself).
-unsafe impl GlobalAlloc for CountingAlloc {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: CountingAlloc = CountingAlloc;
-
 fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
+    crate::common::alloc::thread_allocations()
 }
 
 /// A simulated run: 1 kHz, a stall every 997 ticks; returns (tick, deadline, wake) per tick.

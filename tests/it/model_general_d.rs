@@ -7,7 +7,7 @@
 //! φ ∈ [0, π) and bisection to the last bit; the global minimum by brute-force minimisation
 //! of U on a fine grid; stability from U itself (second difference).
 
-mod common;
+use crate::common;
 
 use std::f64::consts::PI;
 

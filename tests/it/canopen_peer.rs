@@ -7,7 +7,7 @@
 //! Needs python3 (≥ 3.9, venv) and PyPI. Without python the test says so and passes, unless
 //! `PRECESS_PEER_TESTS=require` (set by `.ci/run`).
 
-mod common;
+use crate::common;
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

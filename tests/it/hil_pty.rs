@@ -2,7 +2,7 @@
 //! against `hil-sim --pty`, in real time. Each test takes a few seconds; they run one at a
 //! time (2 shared cores, real-time loops).
 
-mod common;
+use crate::common;
 
 use std::io::{Read, Write};
 use std::time::{Duration, Instant};

@@ -1,7 +1,7 @@
 //! The quasi-static tracker across folds and θ = 0/2π, and the dynamic fidelity's finite-time
 //! snap, checked against the independent reference of `tests/common/uc_reference.rs`.
 
-mod common;
+use crate::common;
 
 use std::f64::consts::{PI, TAU};
 
