@@ -62,6 +62,34 @@ pub fn power_of_two_scale(m: f64) -> f64 {
     f64::from_bits((exp as u64) << 52)
 }
 
+/// `v / scale` for a `scale` from [`power_of_two_scale`], bit for bit, by multiplying with
+/// the reciprocal (also a power of two, so both round the same exact quotient once) where
+/// that reciprocal is a normal double; by division otherwise (subnormal or huge scales).
+#[inline]
+fn divide_by_scale(v: [f64; 3], scale: f64) -> [f64; 3] {
+    let exp = (scale.to_bits() >> 52) & 0x7ff;
+    if (1..=2045).contains(&exp) && scale.to_bits() & ((1u64 << 52) - 1) == 0 {
+        // 2^(e − 1023) → 2^(1023 − e): biased exponent 2046 − e.
+        let inv = f64::from_bits((2046 - exp) << 52);
+        v.map(|x| x * inv)
+    } else {
+        v.map(|x| x / scale)
+    }
+}
+
+/// One Newton step on U' = 0 ([`Potential::newton_unit_sc`]), normalised units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewtonStep {
+    /// N·G = −2Q²U': zero exactly where U' is.
+    pub ng: f64,
+    /// Q².
+    pub q2: f64,
+    /// 2Q³U'': its sign is that of U'' (Q > 0).
+    pub d2u_times_2q3: f64,
+    /// −U'/U''.
+    pub step: f64,
+}
+
 /// Values of the potential and its first two derivatives at one θ.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Eval {
@@ -85,7 +113,7 @@ impl Potential {
             .max(kappa_bar[1].abs())
             .max(kappa_bar[2].abs());
         let scale = power_of_two_scale(m);
-        Self::normalised(cone, kappa_bar.map(|x| x / scale), scale)
+        Self::normalised(cone, divide_by_scale(kappa_bar, scale), scale)
     }
 
     /// The potential of a Voigt target curvature k̄ (normalised before the change of
@@ -98,7 +126,7 @@ impl Potential {
         let scale = power_of_two_scale(m);
         Self::normalised(
             cone,
-            cone.voigt_to_kappa(kbar_voigt.map(|x| x / scale)),
+            cone.voigt_to_kappa(divide_by_scale(kbar_voigt, scale)),
             scale,
         )
     }
@@ -135,7 +163,7 @@ impl Potential {
 
     /// N(θ) and Q(θ) from sin θ and cos θ (N of the normalised κ̄).
     #[inline]
-    fn nq(&self, s: f64, c: f64) -> (f64, f64) {
+    pub(crate) fn nq(&self, s: f64, c: f64) -> (f64, f64) {
         let [km, kd, kt] = self.kappa_bar;
         let n = km + self.a * kd * c + self.b * kt * s;
         let q = 1.0 + self.a * self.a * c * c + self.b * self.b * s * s;
@@ -208,7 +236,13 @@ impl Potential {
     /// U(θ)/scale²: the energy of the normalised κ̄ (never overflows).
     pub fn energy_unit_sc(&self, s: f64, c: f64) -> f64 {
         let (n, q) = self.nq(s, c);
-        let km = n / q;
+        self.energy_unit_at(s, c, n / q)
+    }
+
+    /// [`Potential::energy_unit_sc`] given κm/scale = N/Q at that angle (for callers that
+    /// have it already).
+    #[inline]
+    pub(crate) fn energy_unit_at(&self, s: f64, c: f64, km: f64) -> f64 {
         let [bm, bd, bt] = self.kappa_bar;
         let (dm, dd, dt) = (km - bm, km * self.a * c - bd, km * self.b * s - bt);
         0.5 * (dm * dm + dd * dd + dt * dt)
@@ -256,6 +290,27 @@ impl Potential {
         let du = -n * g / (2.0 * q2);
         let d2u = -(dn * g + n * dg) / (2.0 * q2) + n * g * dq / (q2 * q);
         Eval { du, d2u, n, q, g }
+    }
+
+    /// The Newton step −U'/U'' on the normalised U at (sin θ, cos θ), with the quantities
+    /// the continuation checks, in one division: with U' = −NG/(2Q²) and
+    /// `U'' = (−(N'G + NG')Q + 2NGQ')/(2Q³)`, the step is `NGQ / (2Q³U'')`, and
+    /// `|U'|` compares between two angles as `|NG|/Q²`.
+    #[inline]
+    pub fn newton_unit_sc(&self, s: f64, c: f64) -> NewtonStep {
+        let [_, kd, kt] = self.kappa_bar;
+        let (n, q) = self.nq(s, c);
+        let dn = -self.a * kd * s + self.b * kt * c;
+        let dq = 2.0 * (self.b * self.b - self.a * self.a) * s * c;
+        let (g, dg) = self.g_dg_sc(s, c);
+        let ng = n * g;
+        let d2u_times_2q3 = -(dn * g + n * dg) * q + 2.0 * ng * dq;
+        NewtonStep {
+            ng,
+            q2: q * q,
+            d2u_times_2q3,
+            step: ng * q / d2u_times_2q3,
+        }
     }
 
     /// U'(θ) only (physical units).
@@ -310,5 +365,34 @@ mod tests {
         }
         assert_eq!(power_of_two_scale(0.0), 1.0);
         assert_eq!(power_of_two_scale(f64::NAN), 1.0);
+    }
+
+    #[test]
+    fn divide_by_scale_is_division_bit_for_bit() {
+        let xs = [
+            1.0,
+            -3.28,
+            0.1,
+            f64::MAX,
+            -f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            1e-310,
+            -0.0,
+            123456.789,
+        ];
+        for m in xs
+            .iter()
+            .chain(&[1e300, 1e-300, 2.0f64.powi(1023), 2.0f64.powi(-1022)])
+        {
+            let scale = power_of_two_scale(m.abs());
+            for &x in &xs {
+                let got = divide_by_scale([x, -x, x * 0.75], scale);
+                let want = [x / scale, -x / scale, x * 0.75 / scale];
+                for (g, w) in got.iter().zip(want) {
+                    assert_eq!(g.to_bits(), w.to_bits(), "{x} / {scale}");
+                }
+            }
+        }
     }
 }

@@ -50,6 +50,21 @@ pub struct Equilibrium {
     pub energy_unit: f64,
 }
 
+impl Equilibrium {
+    /// An all-zero record: the filler of unused slots in [`Roots`] (never read).
+    const ZERO: Self = Self {
+        theta: 0.0,
+        kappa_m: 0.0,
+        k: 0.0,
+        phi: 0.0,
+        energy: 0.0,
+        stable: false,
+        k_voigt: [0.0; 3],
+        d2u: 0.0,
+        energy_unit: 0.0,
+    };
+}
+
 /// All equilibria of one target curvature.
 // Stored inline on purpose: the solver runs on the tick path and must not allocate.
 #[allow(clippy::large_enum_variant)]
@@ -68,10 +83,17 @@ pub enum Equilibria {
 }
 
 /// Up to four equilibria, stored inline (no allocation).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct Roots {
     len: usize,
     items: [Equilibrium; 4],
+}
+
+/// Equal when the equilibria are (the unused slots are not compared).
+impl PartialEq for Roots {
+    fn eq(&self, other: &Self) -> bool {
+        self.as_slice() == other.as_slice()
+    }
 }
 
 impl Roots {
@@ -106,8 +128,25 @@ impl Equilibria {
 /// Wraps an angle to [0, 2π) (never returns 2π).
 #[inline]
 pub fn wrap_tau(theta: f64) -> f64 {
-    let w = theta.rem_euclid(TAU);
+    let w = rem_tau(theta);
     if w >= TAU { 0.0 } else { w }
+}
+
+/// `x.rem_euclid(2π)`, bit for bit, without the division loop of `fmod` for the arguments
+/// the solvers produce (|x| < 4π): on [0, 2π) it is `x`, on [2π, 4π) `x − 2π` (exact,
+/// as fmod's remainder is), on (−2π, 0) `x + 2π` (fmod returns `x`, then the same sum);
+/// anything else goes to `rem_euclid` itself.
+#[inline]
+pub fn rem_tau(x: f64) -> f64 {
+    if (0.0..TAU).contains(&x) {
+        x
+    } else if (TAU..2.0 * TAU).contains(&x) {
+        x - TAU
+    } else if -TAU < x && x < 0.0 {
+        x + TAU
+    } else {
+        x.rem_euclid(TAU)
+    }
 }
 
 /// Normalised G coefficients and evaluation.
@@ -216,7 +255,7 @@ impl Set {
         }
     }
     fn dist(a: f64, b: f64) -> f64 {
-        let d = (a - b).rem_euclid(TAU);
+        let d = rem_tau(a - b);
         d.min(TAU - d)
     }
     fn insert(&mut self, th: f64) {
@@ -235,7 +274,7 @@ impl Set {
     fn contains_in(&self, lo: f64, hi: f64) -> bool {
         // Any member inside the arc [lo, hi] (hi − lo < 2π), wrapped.
         self.v[..self.len].iter().any(|&x| {
-            let d = (x - lo).rem_euclid(TAU);
+            let d = rem_tau(x - lo);
             d <= (hi - lo) + 1e-12
         })
     }
@@ -363,15 +402,15 @@ pub fn roots_of_g(pot: &Potential) -> Option<([f64; 4], usize)> {
 pub fn equilibrium_at(cone: &Cone, pot: &Potential, theta: f64) -> Equilibrium {
     let theta = wrap_tau(theta);
     let (s, c) = theta.sin_cos();
-    let ev = pot.eval_unit_sc(s, c);
-    let kappa_m_unit = ev.n / ev.q;
+    let (n, q) = pot.nq(s, c);
+    let kappa_m_unit = n / q;
     let (_, dg) = pot.g_dg_sc(s, c);
     // At a root, U'' = −N G'/(2Q²).
-    let d2u_unit = -ev.n * dg / (2.0 * ev.q * ev.q);
+    let d2u_unit = -n * dg / (2.0 * q * q);
     let sc = pot.scale;
     let k_voigt = cone.voigt_at_sc(kappa_m_unit, s, c).map(|x| x * sc);
     let (k, phi) = Cone::cylinder_of_voigt(k_voigt);
-    let energy_unit = pot.energy_unit_sc(s, c);
+    let energy_unit = pot.energy_unit_at(s, c, kappa_m_unit);
     Equilibrium {
         theta,
         kappa_m: kappa_m_unit * sc,
@@ -393,7 +432,8 @@ pub fn equilibria_of(cone: &Cone, pot: &Potential) -> Equilibria {
             kappa_m: pot.kappa_m(0.0),
         },
         Some((thetas, n)) => {
-            let mut items = [equilibrium_at(cone, pot, 0.0); 4];
+            // Unused slots stay zeroed: only `len` of them are ever read.
+            let mut items = [Equilibrium::ZERO; 4];
             for (slot, &th) in items.iter_mut().zip(&thetas[..n]) {
                 *slot = equilibrium_at(cone, pot, th);
             }

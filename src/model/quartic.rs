@@ -48,6 +48,14 @@ impl Complex {
     fn norm(self) -> f64 {
         self.re.hypot(self.im)
     }
+    /// |z|², for comparisons (no `hypot`: the polish compares residuals, it needs no
+    /// correctly scaled modulus).
+    fn norm_sqr(self) -> f64 {
+        self.re * self.re + self.im * self.im
+    }
+    fn is_zero(self) -> bool {
+        self.re == 0.0 && self.im == 0.0
+    }
     /// Principal square root.
     fn sqrt(self) -> Self {
         if self.re == 0.0 && self.im == 0.0 {
@@ -73,7 +81,7 @@ fn quadratic(b: Complex, c: Complex) -> [Complex; 2] {
         b.sub(disc)
     };
     let q = sum.scale(-0.5);
-    if q.norm() == 0.0 {
+    if q.is_zero() {
         return [Complex::default(); 2];
     }
     [q, c.div(q)]
@@ -132,6 +140,38 @@ fn eval_monic(a: [f64; 4], z: Complex) -> (Complex, Complex) {
     (f, df)
 }
 
+/// [`eval_monic`] at a real point: the same operations in the same order on the real parts.
+#[inline]
+fn eval_monic_real(a: [f64; 4], x: f64) -> (f64, f64) {
+    let mut f = 1.0;
+    let mut df = 0.0;
+    for coef in a {
+        df = df * x + f;
+        f = f * x + coef;
+    }
+    (f, df)
+}
+
+/// The two Newton steps of [`solve_quartic`]'s polish for a real root.
+fn polish_real(a: [f64; 4], mut x: f64) -> f64 {
+    for _ in 0..2 {
+        let (f, df) = eval_monic_real(a, x);
+        if df == 0.0 {
+            break;
+        }
+        let step = f / df;
+        if !step.is_finite() {
+            break;
+        }
+        let cand = x - step;
+        let fc = eval_monic_real(a, cand).0;
+        if fc * fc <= f * f {
+            x = cand;
+        }
+    }
+    x
+}
+
 /// The four roots of e4 z⁴ + e3 z³ + e2 z² + e1 z + e0 (e4 ≠ 0).
 pub fn solve_quartic(e: [f64; 5]) -> [Complex; 4] {
     let [e4, e3, e2, e1, e0] = e;
@@ -165,9 +205,15 @@ pub fn solve_quartic(e: [f64; 5]) -> [Complex; 4] {
         if z.im.abs() > 1e-2 * (1.0 + z.re.abs()) {
             continue;
         }
+        if z.im == 0.0 {
+            // A real root (the usual case): the same Newton steps in real arithmetic, the
+            // same values bit for bit (the complex products' imaginary parts are all zero).
+            z.re = polish_real(a, z.re);
+            continue;
+        }
         for _ in 0..2 {
             let (f, df) = eval_monic(a, *z);
-            if df.norm() == 0.0 {
+            if df.is_zero() {
                 break;
             }
             let step = f.div(df);
@@ -176,7 +222,7 @@ pub fn solve_quartic(e: [f64; 5]) -> [Complex; 4] {
             }
             let cand = z.sub(step);
             // Keep the polish only if it improves the residual.
-            if eval_monic(a, cand).0.norm() <= f.norm() {
+            if eval_monic(a, cand).0.norm_sqr() <= f.norm_sqr() {
                 *z = cand;
             }
         }

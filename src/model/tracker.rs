@@ -16,7 +16,7 @@ use std::f64::consts::TAU;
 
 use super::cone::Cone;
 use super::energy::Potential;
-use super::equilibria::{Equilibria, equilibria_of, wrap_tau};
+use super::equilibria::{Equilibria, equilibria_of, rem_tau, wrap_tau};
 
 /// Largest θ motion accepted as continuation in one (sub-)step, rad: a larger motion is
 /// subdivided, so a short excursion of the path into the four-root region inside one step
@@ -77,34 +77,76 @@ pub struct QuasiStaticTracker {
 }
 
 /// Newton continuation from `theta0` on `pot`; None when the branch cannot be followed.
+///
+/// Accepted only if every iterate has U'' > 0 and |U'| at least halves per iterate. One
+/// `sin_cos` per call (the iterates' sines and cosines follow by the angle-addition formulas
+/// over the small Newton steps, [`rotate_sc`], within an ulp or two) and one division per
+/// iterate ([`Potential::newton_unit_sc`]).
 pub fn continue_branch(pot: &Potential, theta0: f64) -> Option<f64> {
     let mut th = theta0;
-    let mut prev_abs = f64::INFINITY;
+    let (mut s, mut c) = th.sin_cos();
+    // |U'| of the previous iterate as |NG|/Q² (kept as the pair, compared by products).
+    let (mut prev_ng, mut prev_q2) = (f64::INFINITY, 1.0);
     for _ in 0..16 {
-        let e = pot.eval_unit(th);
-        if e.du == 0.0 {
+        let e = pot.newton_unit_sc(s, c);
+        if e.ng == 0.0 {
             return Some(th);
         }
-        if e.d2u.is_nan() || e.d2u <= 0.0 {
+        if e.d2u_times_2q3.is_nan() || e.d2u_times_2q3 <= 0.0 {
             return None;
         }
-        let step = -e.du / e.d2u;
+        let step = e.step;
         if !step.is_finite() {
             return None;
         }
         if step.abs() <= 1e-13 * (1.0 + th.abs()) {
             return Some(th + step);
         }
-        if e.du.abs() > 0.5 * prev_abs {
+        // |U'| > ½|U'_prev|, i.e. |NG|/Q² > ½|NG_prev|/Q²_prev.
+        if e.ng.abs() * prev_q2 > 0.5 * prev_ng * e.q2 {
             return None;
         }
-        prev_abs = e.du.abs();
-        th += step;
-        if (th - theta0).abs() > MAX_CONTINUATION_RAD {
+        (prev_ng, prev_q2) = (e.ng.abs(), e.q2);
+        let next = th + step;
+        if (next - theta0).abs() > MAX_CONTINUATION_RAD {
             return None;
         }
+        // The step actually taken (exact: the difference of two close doubles).
+        (s, c) = rotate_sc(s, c, next - th, next);
+        th = next;
     }
     None
+}
+
+/// sin and cos of θ + d from those of θ, for a Newton step d: by the angle-addition formulas
+/// with sin d and cos d − 1 from their Taylor series where |d| ≤ 1/8 (the next terms are
+/// below 2⁻⁵⁶ of the result: within an ulp or two of `sin_cos`, at a fraction of the cost),
+/// else `sin_cos(theta_next)` itself.
+#[inline]
+pub fn rotate_sc(s: f64, c: f64, d: f64, theta_next: f64) -> (f64, f64) {
+    if d.abs() > 0.125 {
+        return theta_next.sin_cos();
+    }
+    // Taylor coefficients 1/n! (rounded once, at compile time).
+    const S: [f64; 5] = [
+        -1.0 / 6.0,
+        1.0 / 120.0,
+        -1.0 / 5040.0,
+        1.0 / 362_880.0,
+        -1.0 / 39_916_800.0,
+    ];
+    const C: [f64; 6] = [
+        -1.0 / 2.0,
+        1.0 / 24.0,
+        -1.0 / 720.0,
+        1.0 / 40_320.0,
+        -1.0 / 3_628_800.0,
+        1.0 / 479_001_600.0,
+    ];
+    let d2 = d * d;
+    let sin_d = d + d * d2 * (S[0] + d2 * (S[1] + d2 * (S[2] + d2 * (S[3] + d2 * S[4]))));
+    let cos_m1 = d2 * (C[0] + d2 * (C[1] + d2 * (C[2] + d2 * (C[3] + d2 * (C[4] + d2 * C[5])))));
+    (s + (s * cos_m1 + c * sin_d), c + (c * cos_m1 - s * sin_d))
 }
 
 /// Where an overdamped shell starting at `theta_from` (unwrapped) comes to rest on `pot`:
@@ -120,7 +162,7 @@ pub fn descend(cone: &Cone, pot: &Potential, theta_from: f64) -> f64 {
     let start = wrap_tau(theta_from);
     let mut best: Option<f64> = None;
     for e in roots.as_slice().iter().filter(|e| e.stable) {
-        let mut d = ((e.theta - start) * dir).rem_euclid(TAU);
+        let mut d = rem_tau((e.theta - start) * dir);
         if d == 0.0 && du != 0.0 {
             d = TAU;
         }
@@ -242,5 +284,31 @@ impl QuasiStaticTracker {
             snap_count: count,
             budget_exceeded: false,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotate_sc_matches_sin_cos() {
+        let mut worst: f64 = 0.0;
+        for i in 0..2000 {
+            let th = -20.0 + i as f64 * 0.0213;
+            let (s, c) = th.sin_cos();
+            for d in [
+                1e-300, -1e-16, 3e-9, -2.5e-5, 1e-3, -0.04, 0.1, -0.125, 0.125,
+            ] {
+                let next = th + d;
+                let (rs, rc) = rotate_sc(s, c, next - th, next);
+                let (es, ec) = next.sin_cos();
+                worst = worst.max((rs - es).abs()).max((rc - ec).abs());
+            }
+            // Past 1/8 it is sin_cos itself.
+            let next = th + 0.3;
+            assert_eq!(rotate_sc(s, c, next - th, next), next.sin_cos());
+        }
+        assert!(worst <= 4.0 * f64::EPSILON, "worst {worst:e}");
     }
 }
