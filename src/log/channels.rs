@@ -2,25 +2,25 @@
 //! [`inline_schema_for`](super::schema::inline_schema_for)) and channel in the MCAP file,
 //! remembered so that the live view advertises exactly the file's list.
 
-use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::path::Path;
 
 use super::error::LogError;
 use super::live::{LiveFeed, LiveServer};
+use super::mcap_file::McapFile;
 use super::messages::TopicMessage;
 use super::sink::LogFile;
 
 /// The MCAP writer while channels are registered, with the list of what was registered (the
 /// live view advertises exactly that list).
 pub(super) struct Registry {
-    pub(super) mcap: mcap::Writer<BufWriter<LogFile>>,
+    pub(super) mcap: McapFile<BufWriter<LogFile>>,
     /// (channel id, topic, schema name, schema bytes).
     pub(super) registered: Vec<(u16, &'static str, &'static str, Vec<u8>)>,
 }
 
 impl std::ops::Deref for Registry {
-    type Target = mcap::Writer<BufWriter<LogFile>>;
+    type Target = McapFile<BufWriter<LogFile>>;
     fn deref(&self) -> &Self::Target {
         &self.mcap
     }
@@ -38,9 +38,9 @@ pub(super) fn register<T: TopicMessage>(
     registry: &mut Registry,
     path: &Path,
 ) -> Result<u16, LogError> {
-    let mcap_err = |source| LogError::Mcap {
+    let mcap_err = |e| LogError::Mcap {
         path: path.to_owned(),
-        source,
+        source: mcap::McapError::Io(e),
     };
     let schema = super::schema::inline_schema_for::<T>();
     let data = serde_json::to_vec(&schema).map_err(|source| LogError::Encode {
@@ -52,7 +52,7 @@ pub(super) fn register<T: TopicMessage>(
         .add_schema(T::SCHEMA_NAME, "jsonschema", &data)
         .map_err(mcap_err)?;
     let channel_id = registry
-        .add_channel(schema_id, T::TOPIC, "json", &BTreeMap::new())
+        .add_channel(schema_id, T::TOPIC, "json")
         .map_err(mcap_err)?;
     registry
         .registered

@@ -23,8 +23,10 @@
 
 mod channels;
 mod error;
+pub mod json;
 pub mod live;
 mod log_level;
+pub(crate) mod mcap_file;
 pub mod messages;
 mod options;
 pub mod read;

@@ -19,6 +19,13 @@ pub struct LogOptions {
     pub flush_interval: Duration,
     /// Target uncompressed chunk size in bytes.
     pub chunk_size: u64,
+    /// zstd level of the chunks (default 1: the best ratio of the fast levels on these
+    /// messages, `precess bench log`).
+    pub zstd_level: i32,
+    /// zstd worker threads compressing each chunk (0: on the writer thread). The default,
+    /// 2, halves the writer's critical path on two cores (zstd is three quarters of its
+    /// work, `precess bench log`).
+    pub compression_threads: u32,
     /// Register the opt-in `/shell/scene` channel; scene records are ignored otherwise.
     pub scene: bool,
     /// Register the `/servo/state` channel (runs with `[servo]`); its records are ignored
@@ -55,6 +62,8 @@ impl Default for LogOptions {
             queue_capacity: 65_536,
             flush_interval: Duration::from_secs(1),
             chunk_size: 1024 * 1024,
+            zstd_level: 1,
+            compression_threads: 2,
             scene: false,
             servo: false,
             far_end: false,

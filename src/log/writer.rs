@@ -9,12 +9,13 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use mcap::records::{MessageHeader, Metadata};
-use mcap::{Compression, WriteOptions};
+use mcap::records::Metadata;
 
 use super::channels::{Registry, advertise, register};
 use super::error::LogError;
+use super::json::JsonMessage;
 use super::live::{LiveFeed, LiveStats};
+use super::mcap_file::{McapFile, McapFileOptions};
 use super::messages::{
     ActuationCommand, DacWrite, Event, EventKind, FarEndApplied, LogLine, LoopTiming, ServoState,
     ShellMeasured, ShellState,
@@ -220,9 +221,45 @@ fn topic_index(rec: &Record) -> usize {
     }
 }
 
+/// Appends the JSON of `rec` to `buf`: the per-tick messages by their [`JsonMessage`]
+/// encoders, the rest (events, log lines, scenes) by serde_json.
+fn encode(rec: &Record, buf: &mut Vec<u8>) -> Result<(), serde_json::Error> {
+    match rec {
+        Record::ActuationCommand { msg, .. } => msg.write_json(buf),
+        Record::DacWrite { msg, .. } => msg.write_json(buf),
+        Record::ShellState { msg, .. } => msg.write_json(buf),
+        Record::ShellMeasured { msg, .. } => msg.write_json(buf),
+        Record::LoopTiming { msg, .. } => msg.write_json(buf),
+        Record::ServoState { msg, .. } => msg.write_json(buf),
+        Record::Event { msg, .. } => return serde_json::to_writer(buf, &msg.to_event()),
+        Record::Log { msg, .. } => return serde_json::to_writer(buf, msg),
+        Record::Scene { msg, .. } => return serde_json::to_writer(buf, msg.as_ref()),
+        Record::FarEndApplied { msg, .. } => return serde_json::to_writer(buf, msg),
+        Record::ShellShape {
+            log_time_ns,
+            k_per_m,
+            phi_rad,
+            radius_m,
+        } => {
+            let (vertices, indices) = crate::model::geometry::disk_mesh(
+                *k_per_m,
+                *phi_rad,
+                *radius_m,
+                SCENE_RINGS,
+                SCENE_SECTORS,
+            );
+            return serde_json::to_writer(
+                buf,
+                &SceneUpdate::shell_mesh(*log_time_ns, &vertices, &indices),
+            );
+        }
+    }
+    Ok(())
+}
+
 /// The open MCAP file and the writer thread's bookkeeping.
 struct FileState {
-    mcap: mcap::Writer<BufWriter<LogFile>>,
+    mcap: McapFile<BufWriter<LogFile>>,
     path: PathBuf,
     /// Set by the sink when the disk filled (its reserve released).
     disk_full: Arc<AtomicBool>,
@@ -233,8 +270,6 @@ struct FileState {
     /// Channel id per topic index (`None`: an opt-in channel not enabled).
     channels: [Option<u16>; N_TOPICS],
     sequences: [u32; N_TOPICS],
-    /// Reused JSON buffer.
-    buf: Vec<u8>,
     written: u64,
     last_log_time_ns: u64,
     last_t_s: f64,
@@ -263,22 +298,20 @@ impl FileState {
         let file = LogFile::create(path)?;
         let disk_full = file.disk_full_flag();
         let mcap_sink_has_reserve = file.has_reserve();
-        let mcap_err = |source| LogError::Mcap {
+        let mcap_err = |e| LogError::Mcap {
             path: path.to_owned(),
-            source,
+            source: mcap::McapError::Io(e),
         };
-        let mcap = WriteOptions::new()
-            .compression(Some(Compression::Zstd))
-            .compression_level(1)
-            .compression_threads(0)
-            .chunk_size(Some(options.chunk_size.max(1)))
-            .profile("")
-            .library(concat!("precess/", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::with_capacity(256 * 1024, file))
-            .map_err(|e| match e {
-                mcap::McapError::Io(source) => create_err(source),
-                other => mcap_err(other),
-            })?;
+        let mcap = McapFile::create(
+            BufWriter::with_capacity(256 * 1024, file),
+            McapFileOptions {
+                chunk_size: usize::try_from(options.chunk_size.max(1)).unwrap_or(usize::MAX),
+                zstd_level: options.zstd_level,
+                compression_threads: options.compression_threads,
+                library: concat!("precess/", env!("CARGO_PKG_VERSION")).to_owned(),
+            },
+        )
+        .map_err(create_err)?;
         let mut mcap = Registry {
             mcap,
             registered: Vec::new(),
@@ -300,20 +333,17 @@ impl FileState {
         if options.far_end {
             channels[9] = Some(register::<FarEndApplied>(&mut mcap, path)?);
         }
-        mcap.write_metadata(&Metadata {
-            name: CONFIG_METADATA_NAME.to_owned(),
-            metadata: options.metadata.clone(),
-        })
+        mcap.write_metadata(
+            CONFIG_METADATA_NAME,
+            options
+                .metadata
+                .iter()
+                .map(|(k, v)| (k.as_str(), v.as_str())),
+        )
         .map_err(mcap_err)?;
         for a in &options.attachments {
-            mcap.attach(&mcap::Attachment {
-                log_time: 0,
-                create_time: 0,
-                name: a.name.clone(),
-                media_type: a.media_type.clone(),
-                data: std::borrow::Cow::Borrowed(&a.data),
-            })
-            .map_err(mcap_err)?;
+            mcap.attach(&a.name, &a.media_type, 0, 0, &a.data)
+                .map_err(mcap_err)?;
         }
         // Make the header, schemas, channels and config visible at once.
         mcap.flush().map_err(mcap_err)?;
@@ -329,7 +359,6 @@ impl FileState {
             failure: None,
             channels,
             sequences: [0; N_TOPICS],
-            buf: Vec::with_capacity(4096),
             written: 0,
             last_log_time_ns: 0,
             last_t_s: 0.0,
@@ -339,10 +368,10 @@ impl FileState {
         })
     }
 
-    fn mcap_err(&self, source: mcap::McapError) -> LogError {
+    fn mcap_err(&self, e: std::io::Error) -> LogError {
         LogError::Mcap {
             path: self.path.clone(),
-            source,
+            source: mcap::McapError::Io(e),
         }
     }
 
@@ -351,57 +380,31 @@ impl FileState {
         let Some(channel_id) = self.channels[index] else {
             return Ok(());
         };
-        self.buf.clear();
-        let buf = &mut self.buf;
-        let encoded = match rec {
-            Record::ActuationCommand { msg, .. } => serde_json::to_writer(buf, msg),
-            Record::DacWrite { msg, .. } => serde_json::to_writer(buf, msg),
-            Record::ShellState { msg, .. } => serde_json::to_writer(buf, msg),
-            Record::ShellMeasured { msg, .. } => serde_json::to_writer(buf, msg),
-            Record::LoopTiming { msg, .. } => serde_json::to_writer(buf, msg),
-            Record::ServoState { msg, .. } => serde_json::to_writer(buf, msg),
-            Record::Event { msg, .. } => serde_json::to_writer(buf, &msg.to_event()),
-            Record::Log { msg, .. } => serde_json::to_writer(buf, msg),
-            Record::Scene { msg, .. } => serde_json::to_writer(buf, msg.as_ref()),
-            Record::FarEndApplied { msg, .. } => serde_json::to_writer(buf, msg),
-            Record::ShellShape {
-                log_time_ns,
-                k_per_m,
-                phi_rad,
-                radius_m,
-            } => {
-                let (vertices, indices) = crate::model::geometry::disk_mesh(
-                    *k_per_m,
-                    *phi_rad,
-                    *radius_m,
-                    SCENE_RINGS,
-                    SCENE_SECTORS,
-                );
-                serde_json::to_writer(
-                    buf,
-                    &SceneUpdate::shell_mesh(*log_time_ns, &vertices, &indices),
-                )
-            }
-        };
-        encoded.map_err(|source| LogError::Encode {
-            path: self.path.clone(),
-            topic: rec.topic(),
-            source,
-        })?;
         let log_time = rec.log_time_ns();
-        let header = MessageHeader {
-            channel_id,
-            sequence: self.sequences[index],
-            log_time,
-            publish_time: log_time,
+        let sequence = self.sequences[index];
+        let written = self
+            .mcap
+            .write_message(channel_id, sequence, log_time, |buf| encode(rec, buf));
+        let payload = match written {
+            Err(e) => {
+                return Err(LogError::Mcap {
+                    path: self.path.clone(),
+                    source: mcap::McapError::Io(e),
+                });
+            }
+            Ok(Err(source)) => {
+                return Err(LogError::Encode {
+                    path: self.path.clone(),
+                    topic: rec.topic(),
+                    source,
+                });
+            }
+            Ok(Ok(payload)) => payload,
         };
-        self.sequences[index] = self.sequences[index].wrapping_add(1);
-        if let Err(e) = self.mcap.write_to_known_channel(&header, &self.buf) {
-            return Err(self.mcap_err(e));
-        }
         if let Some(live) = &mut self.live {
-            live.offer(index, log_time, &self.buf);
+            live.offer(index, log_time, payload);
         }
+        self.sequences[index] = sequence.wrapping_add(1);
         self.written += 1;
         self.dirty = true;
         self.last_log_time_ns = self.last_log_time_ns.max(log_time);
@@ -438,7 +441,8 @@ impl FileState {
             _ => return Ok(()),
         };
         for m in &pending {
-            if let Err(e) = self.mcap.write_metadata(m) {
+            let entries = m.metadata.iter().map(|(k, v)| (k.as_str(), v.as_str()));
+            if let Err(e) = self.mcap.write_metadata(&m.name, entries) {
                 return Err(self.mcap_err(e));
             }
             self.dirty = true;
@@ -581,11 +585,12 @@ impl FileState {
             path: path.to_owned(),
             source,
         };
+        let path = self.path.clone();
         let sink = self
             .mcap
             .into_inner()
             .into_inner()
-            .map_err(|e| io_err(&self.path, e.into_error()))?;
+            .map_err(|e| io_err(&path, e.into_error()))?;
         let file = sink.file();
         file.sync_all().map_err(|e| io_err(&self.path, e))?;
         let bytes = file.metadata().map_err(|e| io_err(&self.path, e))?.len();
