@@ -13,6 +13,7 @@ use super::record::EventDetail;
 use super::scene::FoxgloveTime;
 use crate::backend::ErrorKind;
 use crate::config::BackendKind;
+use crate::log_message;
 
 /// Topic names, one constant per channel of a run log.
 pub mod topics {
@@ -46,25 +47,27 @@ pub trait TopicMessage: Serialize + JsonSchema {
     const SCHEMA_NAME: &'static str;
 }
 
-/// `/actuation/command`: what the actuation chain computed this tick.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
-pub struct ActuationCommand {
-    /// Run time τ in seconds.
-    pub t_s: f64,
-    /// Waveform phase t = ω·τ + t0 in radians.
-    pub phase_rad: f64,
-    /// Configured amplitude V̄ in volts.
-    pub amplitude_v: f64,
-    /// Ramp envelope in [0, 1].
-    pub envelope: f64,
-    /// Commanded voltages before the safety chain, volts.
-    pub raw_v: [f64; 3],
-    /// Voltages sent to the backend after guard, clamp and slew limit, volts.
-    pub out_v: [f64; 3],
-    /// Per channel: the clamp was active this tick.
-    pub clamped: [bool; 3],
-    /// Per channel: the slew-rate limit was active this tick.
-    pub slew_limited: [bool; 3],
+crate::log_message! {
+    /// `/actuation/command`: what the actuation chain computed this tick.
+    #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+    pub struct ActuationCommand {
+        /// Run time τ in seconds.
+        pub t_s: f64,
+        /// Waveform phase t = ω·τ + t0 in radians.
+        pub phase_rad: f64,
+        /// Configured amplitude V̄ in volts.
+        pub amplitude_v: f64,
+        /// Ramp envelope in [0, 1].
+        pub envelope: f64,
+        /// Commanded voltages before the safety chain, volts.
+        pub raw_v: [f64; 3],
+        /// Voltages sent to the backend after guard, clamp and slew limit, volts.
+        pub out_v: [f64; 3],
+        /// Per channel: the clamp was active this tick.
+        pub clamped: [bool; 3],
+        /// Per channel: the slew-rate limit was active this tick.
+        pub slew_limited: [bool; 3],
+    }
 }
 
 /// Outcome of one backend write.
@@ -89,6 +92,25 @@ pub enum WriteResult {
     Tripped,
 }
 
+impl WriteResult {
+    /// The snake_case name, as serialized.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            WriteResult::Ok => "ok",
+            WriteResult::Timeout => "timeout",
+            WriteResult::Disconnected => "disconnected",
+            WriteResult::BusOff => "bus_off",
+            WriteResult::Protocol => "protocol",
+            WriteResult::Other => "other",
+            WriteResult::Disarmed => "disarmed",
+            WriteResult::Tripped => "tripped",
+        }
+    }
+}
+
+crate::json_str_value!(WriteResult, |r| r.as_str());
+crate::json_str_value!(BackendKind, |k| k.as_str());
+
 impl From<ErrorKind> for WriteResult {
     fn from(kind: ErrorKind) -> Self {
         match kind {
@@ -102,63 +124,43 @@ impl From<ErrorKind> for WriteResult {
     }
 }
 
-/// `/dac/write`: one write to the D/A backend.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
-pub struct DacWrite {
-    /// Run time τ in seconds.
-    pub t_s: f64,
-    /// The backend written to.
-    pub backend: BackendKind,
-    /// The backend's sequence number of this write.
-    pub sequence: u64,
-    /// DAC codes per channel.
-    pub codes: [i32; 3],
-    /// High voltages the codes stand for, volts (after quantisation).
-    pub volts: [f64; 3],
-    /// Outcome of the write.
-    pub result: WriteResult,
+crate::log_message! {
+    /// `/dac/write`: one write to the D/A backend.
+    #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+    pub struct DacWrite {
+        /// Run time τ in seconds.
+        pub t_s: f64,
+        /// The backend written to.
+        pub backend: BackendKind,
+        /// The backend's sequence number of this write.
+        pub sequence: u64,
+        /// DAC codes per channel.
+        pub codes: [i32; 3],
+        /// High voltages the codes stand for, volts (after quantisation).
+        pub volts: [f64; 3],
+        /// Outcome of the write.
+        pub result: WriteResult,
+    }
 }
 
-/// `/shell/state`: the uniform-curvature model's state.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
-pub struct ShellState {
-    /// Run time τ in seconds.
-    pub t_s: f64,
-    /// Cone parameter θ wrapped into [0, 2π), radians.
-    pub theta_rad: f64,
-    /// θ unwrapped (continuous over the run), radians.
-    pub theta_unwrapped_rad: f64,
-    /// Axis of maximal curvature φ, radians.
-    pub phi_rad: f64,
-    /// Curvature magnitude k, 1/m.
-    pub k_per_m: f64,
-    /// Mean curvature coordinate κm.
-    pub kappa_m: f64,
-    /// Inelastic curvature k̄ in Voigt form (k11, k22, 2k12), 1/m.
-    pub kbar_voigt: [f64; 3],
-    /// Energy U = ½‖κ − κ̄‖².
-    pub energy: f64,
-    /// Displacement of the peripheral point A, metres.
-    pub w_a_m: f64,
-    /// A snap-through happened this tick.
-    pub snap: bool,
-}
+crate::shell_sample_fields!(log_message, {
+    /// `/shell/state`: the uniform-curvature model's state.
+    #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+    pub struct ShellState from crate::model::ShellSample {
+        /// Run time τ in seconds.
+        pub t_s: f64,
+    }
+}, {
+    {
+        /// A snap-through happened this tick.
+        pub snap: bool,
+    }
+});
 
 impl ShellState {
     /// The message for a simulated shell sample at run time `t_s`.
     pub fn from_sample(t_s: f64, s: &crate::model::ShellSample) -> Self {
-        Self {
-            t_s,
-            theta_rad: s.theta_rad,
-            theta_unwrapped_rad: s.theta_unwrapped_rad,
-            phi_rad: s.phi_rad,
-            k_per_m: s.k_per_m,
-            kappa_m: s.kappa_m,
-            kbar_voigt: s.kbar_voigt,
-            energy: s.energy,
-            w_a_m: s.w_a_m,
-            snap: s.snap.is_some(),
-        }
+        Self::from_parts(t_s, s, s.snap.is_some())
     }
 }
 
@@ -174,98 +176,51 @@ pub struct MeasuredSample {
     pub w_a_m: f64,
 }
 
-/// `/shell/measured`: the state reported back by `hil-sim` (or a camera rig).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
-pub struct ShellMeasured {
-    /// Run time τ in seconds.
-    pub t_s: f64,
-    /// Measured θ, radians.
-    pub theta_rad: f64,
-    /// Measured axis φ, radians.
-    pub phi_rad: f64,
-    /// Measured displacement of point A, metres.
-    pub w_a_m: f64,
-}
-
-/// `/servo/state`: what the servo did this tick (runs with `[servo]`). Angles are the axis φ,
-/// unwrapped; the measured values are `null` before the first sample.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
-pub struct ServoState {
-    /// Run time τ in seconds.
-    pub t_s: f64,
-    /// The reference φ_r, radians.
-    pub reference_phi_rad: f64,
-    /// The last accepted measured axis (unwrapped), radians.
-    pub measured_phi_rad: Option<f64>,
-    /// Age of the last sample (since it was taken, with the configured latency), seconds.
-    pub measurement_age_s: Option<f64>,
-    /// Reference − measured axis, radians.
-    pub error_rad: Option<f64>,
-    /// The phase t commanded, radians.
-    pub phase_rad: f64,
-    /// The feedforward's phase for the rate-limited reference, radians.
-    pub feedforward_phase_rad: f64,
-    /// The feedback's part: phase − feedforward phase, radians.
-    pub feedback_phase_rad: f64,
-    /// The integrator: the estimated model mismatch δ̂, radians of axis.
-    pub integrator_rad: f64,
-    /// The amplitude V̄ of the law, volts.
-    pub amplitude_v: f64,
-    /// Feedback enabled.
-    pub feedback: bool,
-    /// A new sample arrived this tick.
-    pub new_sample: bool,
-    /// No sample for `feedback_timeout_ms`: the phase is held open loop.
-    pub feedback_lost: bool,
-    /// The rate limit (or the slew limit of the phase) held the command back.
-    pub rate_limited: bool,
-    /// The reference lies in an unreachable band: the axis is held at its edge.
-    pub band_hold: bool,
-    /// A snap-through was detected from the measurements this tick.
-    pub snap: bool,
-    /// This tick's sample was rejected as an outlier.
-    pub outlier: bool,
-    /// The phase is crossing a band of the model (pushed past a fold).
-    pub crossing: bool,
-}
-
-impl ServoState {
-    /// The message of one servo tick at run time `t_s`.
-    pub fn from_tick(t_s: f64, amplitude_v: f64, s: &crate::control::ServoTick) -> Self {
-        Self {
-            t_s,
-            reference_phi_rad: s.reference_phi_rad,
-            measured_phi_rad: s.measured_phi_rad,
-            measurement_age_s: s.measurement_age_s,
-            error_rad: s.error_rad,
-            phase_rad: s.phase_rad,
-            feedforward_phase_rad: s.feedforward_phase_rad,
-            feedback_phase_rad: s.feedback_phase_rad,
-            integrator_rad: s.integrator_rad,
-            amplitude_v,
-            feedback: s.feedback,
-            new_sample: s.new_sample,
-            feedback_lost: s.feedback_lost,
-            rate_limited: s.rate_limited,
-            band_hold: s.band_hold,
-            snap: s.snap,
-            outlier: s.outlier,
-            crossing: s.crossing,
-        }
+crate::log_message! {
+    /// `/shell/measured`: the state reported back by `hil-sim` (or a camera rig).
+    #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+    pub struct ShellMeasured {
+        /// Run time τ in seconds.
+        pub t_s: f64,
+        /// Measured θ, radians.
+        pub theta_rad: f64,
+        /// Measured axis φ, radians.
+        pub phi_rad: f64,
+        /// Measured displacement of point A, metres.
+        pub w_a_m: f64,
     }
 }
 
-/// `/loop/timing`: timing of one tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
-pub struct LoopTiming {
-    /// Tick number n (deadline n = start + n·Δτ).
-    pub tick: u64,
-    /// Wake-up time minus deadline, nanoseconds (negative: early).
-    pub lateness_ns: i64,
-    /// Time spent in the tick's work, nanoseconds.
-    pub work_ns: u64,
-    /// Overruns counted so far in the run.
-    pub overruns: u64,
+crate::servo_tick_fields!(log_message, {
+    /// `/servo/state`: what the servo did this tick (runs with `[servo]`). Angles are the axis φ,
+    /// unwrapped; the measured values are `null` before the first sample.
+    #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+    pub struct ServoState from crate::control::ServoTick {
+        /// Run time τ in seconds.
+        pub t_s: f64,
+    }
+}, { {} });
+
+impl ServoState {
+    /// The message of one servo tick at run time `t_s`.
+    pub fn from_tick(t_s: f64, s: &crate::control::ServoTick) -> Self {
+        Self::from_parts(t_s, s)
+    }
+}
+
+crate::log_message! {
+    /// `/loop/timing`: timing of one tick.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+    pub struct LoopTiming {
+        /// Tick number n (deadline n = start + n·Δτ).
+        pub tick: u64,
+        /// Wake-up time minus deadline, nanoseconds (negative: early).
+        pub lateness_ns: i64,
+        /// Time spent in the tick's work, nanoseconds.
+        pub work_ns: u64,
+        /// Overruns counted so far in the run.
+        pub overruns: u64,
+    }
 }
 
 /// Kind of an [`Event`].
