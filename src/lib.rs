@@ -8,6 +8,7 @@ pub mod backend;
 pub mod config;
 pub mod control;
 pub mod experiment;
+pub mod fields;
 pub mod log;
 pub mod model;
 pub mod runtime;

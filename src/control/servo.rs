@@ -91,42 +91,64 @@ pub enum ServoEvent {
     },
 }
 
-/// What the servo did this tick (for `/servo/state`).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ServoTick {
-    /// Reference φ_r, rad.
-    pub reference_phi_rad: f64,
-    /// Last accepted measurement (unwrapped), rad.
-    pub measured_phi_rad: Option<f64>,
-    /// Age of the last sample, s.
-    pub measurement_age_s: Option<f64>,
-    /// φ_r − measured, rad.
-    pub error_rad: Option<f64>,
-    /// The phase commanded, rad.
-    pub phase_rad: f64,
-    /// The phase of the feedforward alone (for the shaped reference), rad.
-    pub feedforward_phase_rad: f64,
-    /// Phase − feedforward phase, rad.
-    pub feedback_phase_rad: f64,
-    /// δ̂, rad of axis.
-    pub integrator_rad: f64,
-    /// Feedback enabled and used.
-    pub feedback: bool,
-    /// A new sample arrived this tick.
-    pub new_sample: bool,
-    /// Feedback lost: phase held.
-    pub feedback_lost: bool,
-    /// The rate limit held the shaped axis back.
-    pub rate_limited: bool,
-    /// The reference lies in a band: the axis is held at its edge.
-    pub band_hold: bool,
-    /// A snap was detected this tick.
-    pub snap: bool,
-    /// The sample of this tick was rejected as an outlier.
-    pub outlier: bool,
-    /// Crossing a model band (phase pushed past a fold).
-    pub crossing: bool,
+/// The fields of a [`ServoTick`], which `/servo/state` logs after its time, in the log's
+/// order and with the docs its schema carries: the one definition of both (see
+/// [`crate::fields`]).
+#[macro_export]
+#[doc(hidden)]
+macro_rules! servo_tick_fields {
+    ($then:ident, { $($before:tt)* }, { $($after:tt)* }) => {
+        $then! { $($before)* {
+            /// The reference φ_r, radians.
+            pub reference_phi_rad: f64,
+            /// The last accepted measured axis (unwrapped), radians.
+            pub measured_phi_rad: Option<f64>,
+            /// Age of the last sample (since it was taken, with the configured latency), seconds.
+            pub measurement_age_s: Option<f64>,
+            /// Reference − measured axis, radians.
+            pub error_rad: Option<f64>,
+            /// The phase t commanded, radians.
+            pub phase_rad: f64,
+            /// The feedforward's phase for the rate-limited reference, radians.
+            pub feedforward_phase_rad: f64,
+            /// The feedback's part: phase − feedforward phase, radians.
+            pub feedback_phase_rad: f64,
+            /// The integrator: the estimated model mismatch δ̂, radians of axis.
+            pub integrator_rad: f64,
+            /// The amplitude V̄ of the law, volts.
+            pub amplitude_v: f64,
+            /// Feedback enabled.
+            pub feedback: bool,
+            /// A new sample arrived this tick.
+            pub new_sample: bool,
+            /// No sample for `feedback_timeout_ms`: the phase is held open loop.
+            pub feedback_lost: bool,
+            /// The rate limit (or the slew limit of the phase) held the command back.
+            pub rate_limited: bool,
+            /// The reference lies in an unreachable band: the axis is held at its edge.
+            pub band_hold: bool,
+            /// A snap-through was detected from the measurements this tick.
+            pub snap: bool,
+            /// This tick's sample was rejected as an outlier.
+            pub outlier: bool,
+            /// The phase is crossing a band of the model (pushed past a fold).
+            pub crossing: bool,
+        } $($after)* }
+    };
 }
+
+use crate::fields_struct;
+
+servo_tick_fields!(
+    fields_struct,
+    {
+        /// What the servo did this tick (for `/servo/state`). Angles are the axis φ, unwrapped;
+        /// the measured values are `None` before the first sample.
+        #[derive(Debug, Clone, Copy, PartialEq, Default)]
+        pub struct ServoTick {}
+    },
+    { {} }
+);
 
 /// What the servo did over the run.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -162,6 +184,8 @@ enum Side {
 /// The closed-loop axis controller of one run.
 #[derive(Debug, Clone)]
 pub struct Servo {
+    /// The law's amplitude V̄, volts (reported in every [`ServoTick`]).
+    amplitude_v: f64,
     table: InverseTable,
     /// Phases of the folds at each model band's lower and upper edge.
     folds: [(f64, f64); MAX_BANDS],
@@ -279,6 +303,7 @@ impl Servo {
         let phase = table.phase_of(phi_start).map_or(0.0, |(t, _)| t);
         let dynamic = cfg.model.fidelity == crate::config::Fidelity::Dynamic;
         Ok(Self {
+            amplitude_v,
             folds,
             ff: match s.feedforward {
                 FeedforwardKind::Model => Ff::Model,
@@ -326,7 +351,10 @@ impl Servo {
             band_hold: false,
             events: [None; EVENT_SLOTS],
             n_events: 0,
-            last: ServoTick::default(),
+            last: ServoTick {
+                amplitude_v,
+                ..ServoTick::default()
+            },
             table,
         })
     }
@@ -458,6 +486,7 @@ impl Servo {
         let plateau = tick >= self.plateau_start && tick < self.plateau_end && envelope >= 1.0;
         let mut out = ServoTick {
             feedback: self.feedback,
+            amplitude_v: self.amplitude_v,
             ..ServoTick::default()
         };
         self.check_silence(tick);

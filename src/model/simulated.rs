@@ -10,28 +10,46 @@ use super::piezo::PiezoMap;
 use super::tracker::QuasiStaticTracker;
 use super::{ActuatorParams, Cone, Potential, ShellParams, equilibria_of, wrap_tau};
 
-/// State of the simulated shell after a tick (plain data: no allocation).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ShellSample {
-    /// θ wrapped to [0, 2π), rad.
-    pub theta_rad: f64,
-    /// θ unwrapped, rad.
-    pub theta_unwrapped_rad: f64,
-    /// Axis of maximal curvature φ ∈ (−π/2, π/2], rad.
-    pub phi_rad: f64,
-    /// Curvature magnitude k, 1/m.
-    pub k_per_m: f64,
-    /// Axial cone coordinate κm.
-    pub kappa_m: f64,
-    /// Target curvature k̄ (Voigt), 1/m.
-    pub kbar_voigt: [f64; 3],
-    /// Energy U = ½‖κ − κ̄‖².
-    pub energy: f64,
-    /// Transverse displacement of point A, m.
-    pub w_a_m: f64,
-    /// A snap-through during this tick: (fraction of the tick at the fold, Δθ rad).
-    pub snap: Option<(f64, f64)>,
+/// The fields of a [`ShellSample`] that `/shell/state` logs, in the log's order and with the
+/// docs its schema carries: the one definition of both (see [`crate::fields`]).
+#[macro_export]
+#[doc(hidden)]
+macro_rules! shell_sample_fields {
+    ($then:ident, { $($before:tt)* }, { $($after:tt)* }) => {
+        $then! { $($before)* {
+            /// Cone parameter θ wrapped into [0, 2π), radians.
+            pub theta_rad: f64,
+            /// θ unwrapped (continuous over the run), radians.
+            pub theta_unwrapped_rad: f64,
+            /// Axis of maximal curvature φ, radians.
+            pub phi_rad: f64,
+            /// Curvature magnitude k, 1/m.
+            pub k_per_m: f64,
+            /// Mean curvature coordinate κm.
+            pub kappa_m: f64,
+            /// Inelastic curvature k̄ in Voigt form (k11, k22, 2k12), 1/m.
+            pub kbar_voigt: [f64; 3],
+            /// Energy U = ½‖κ − κ̄‖².
+            pub energy: f64,
+            /// Displacement of the peripheral point A, metres.
+            pub w_a_m: f64,
+        } $($after)* }
+    };
 }
+
+use crate::fields_struct;
+
+shell_sample_fields!(fields_struct, {
+    /// State of the simulated shell after a tick (plain data: no allocation). θ is wrapped to
+    /// [0, 2π), φ ∈ (−π/2, π/2].
+    #[derive(Debug, Clone, Copy, PartialEq, Default)]
+    pub struct ShellSample {}
+}, {
+    {
+        /// A snap-through during this tick: (fraction of the tick at the fold, Δθ rad).
+        pub snap: Option<(f64, f64)>,
+    }
+});
 
 /// Which shell model runs in a [`SimulatedShell`].
 #[derive(Debug, Clone, Copy, PartialEq)]

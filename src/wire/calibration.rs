@@ -416,12 +416,7 @@ impl Calibration {
                 let zero = self.volts_to_code(ch, 0.0);
                 ChannelReport {
                     channel: ch.index() as u8 + 1,
-                    amp_gain_v_per_v: c.amp_gain_v_per_v,
-                    amp_offset_v: c.amp_offset_v,
-                    dac_min_v: c.dac_min_v,
-                    dac_max_v: c.dac_max_v,
-                    dac_bits: c.dac_bits,
-                    encoding: c.encoding,
+                    calibration: *c,
                     code_min,
                     code_max,
                     step_input_v: c.step_input_v(),
@@ -437,23 +432,16 @@ impl Calibration {
     }
 }
 
-/// Start-up report of one channel (JSON via serde).
+/// Start-up report of one channel (JSON via serde: `channel`, the calibration's own fields,
+/// then what follows from them). The calibration is embedded, not copied field by field
+/// (flattened in the JSON; a start-up record, not the tick path).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ChannelReport {
     /// Channel, 1-based.
     pub channel: u8,
-    /// Amplifier gain, V/V.
-    pub amp_gain_v_per_v: f64,
-    /// Amplifier offset, V.
-    pub amp_offset_v: f64,
-    /// DAC range low end, V.
-    pub dac_min_v: f64,
-    /// DAC range high end, V.
-    pub dac_max_v: f64,
-    /// DAC bits.
-    pub dac_bits: u8,
-    /// Code convention.
-    pub encoding: DacEncoding,
+    /// The channel's calibration as configured.
+    #[serde(flatten)]
+    pub calibration: ChannelCalibration,
     /// Lowest code.
     pub code_min: i32,
     /// Highest code.
@@ -499,6 +487,37 @@ pub(crate) fn example_channel() -> ChannelCalibration {
 mod tests {
     use super::example_channel as example;
     use super::*;
+
+    #[test]
+    fn report_json_keeps_its_fields_in_order() {
+        let cal = Calibration::new([example(); 3]).unwrap();
+        let json = serde_json::to_string(&cal.report().channels[0]).unwrap();
+        let keys: Vec<&str> = json
+            .split(',')
+            .filter_map(|kv| kv.trim_start_matches('{').split('"').nth(1))
+            .collect();
+        assert_eq!(
+            keys,
+            [
+                "channel",
+                "amp_gain_v_per_v",
+                "amp_offset_v",
+                "dac_min_v",
+                "dac_max_v",
+                "dac_bits",
+                "encoding",
+                "code_min",
+                "code_max",
+                "step_input_v",
+                "step_hv_v",
+                "hv_min_v",
+                "hv_max_v",
+                "zero_code",
+                "zero_code_hv_v",
+                "zero_reachable"
+            ]
+        );
+    }
 
     #[test]
     fn validation_names_channel_and_value() {

@@ -389,7 +389,7 @@ impl LoopState<'_> {
             };
             self.logger.event(lt, t.t_s, kind, detail);
         }
-        let msg = ServoState::from_tick(t.t_s, self.settings.amplitude_v, servo.last());
+        let msg = ServoState::from_tick(t.t_s, servo.last());
         self.logger.send(Record::servo_state(lt, msg));
     }
 
