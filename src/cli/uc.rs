@@ -72,6 +72,83 @@ pub enum BenchCommand {
     /// The servo's speed against error in virtual time: steps, hold, tracking against the
     /// axis rate; open loop, feedforward, feedback; two sensors, five plants, both shapes.
     Servo(super::bench_servo::BenchServoArgs),
+    /// The run log's cost: a virtual-time run with and without its log, ns per record by
+    /// topic (the log's encoder against serde_json), bytes per tick, and the zstd level
+    /// against size and speed.
+    Log(BenchLogArgs),
+}
+
+/// Arguments of `bench log`.
+#[derive(Args, Debug)]
+pub struct BenchLogArgs {
+    /// A virtual-time run config on the sim backend (default: the embedded `config/sim.toml`).
+    config: Option<std::path::PathBuf>,
+    /// Passes per timing (the best is reported).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
+    repeats: u32,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+fn run_bench_log(a: BenchLogArgs) -> CliResult {
+    let cfg = match &a.config {
+        Some(p) => precess::config::Config::load(p),
+        None => precess::config::Config::load_embedded_default(),
+    }
+    .map_err(|e| CliError::bad_input(e.to_string()))?;
+    let dir = std::env::temp_dir().join(format!("precess-bench-log-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| CliError::failure(format!("{}: {e}", dir.display())))?;
+    let result = precess::experiment::log_bench::run(&cfg, &dir, a.repeats as usize);
+    let _ = std::fs::remove_dir_all(&dir);
+    let r = result.map_err(|e| match e {
+        precess::experiment::log_bench::LogBenchError::BadInput(m) => CliError::bad_input(m),
+        other => CliError::failure(other.to_string()),
+    })?;
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&r).expect("serialisable")
+        );
+        return Ok(());
+    }
+    println!(
+        "run: {} ticks, {} records: {:.3} s with the log, {:.3} s without (best of {}); {} bytes, {:.1} bytes/tick (zstd level {})",
+        r.ticks,
+        r.records,
+        r.run_with_log_s,
+        r.run_without_log_s,
+        r.repeats,
+        r.bytes,
+        r.bytes_per_tick,
+        r.zstd_level
+    );
+    println!(
+        "{:<20} {:>8} {:>12} {:>12} {:>14}",
+        "topic", "records", "JSON bytes", "encode ns", "serde_json ns"
+    );
+    for t in &r.topics {
+        println!(
+            "{:<20} {:>8} {:>12.1} {:>12.1} {:>14.1}",
+            t.topic, t.records, t.json_bytes_per_record, t.encode_ns, t.serde_json_ns
+        );
+    }
+    println!(
+        "zstd level ({} plateau ticks through the log's MCAP writer, in memory)",
+        precess::experiment::log_bench::LEVEL_TICKS
+    );
+    println!(
+        "{:>6} {:>14} {:>16} {:>10} {:>12}",
+        "level", "bytes/tick", "index bytes/tick", "MB/s", "ns/record"
+    );
+    for l in &r.levels {
+        println!(
+            "{:>6} {:>14.1} {:>16.1} {:>10.0} {:>12.0}",
+            l.level, l.bytes_per_tick, l.index_bytes_per_tick, l.mb_per_s, l.ns_per_record
+        );
+    }
+    Ok(())
 }
 
 /// Arguments of `bench loop`.
@@ -419,6 +496,7 @@ fn fixed_or_sci(x: f64) -> String {
 pub fn run_bench(cmd: BenchCommand) -> CliResult {
     match cmd {
         BenchCommand::Servo(a) => super::bench_servo::run(a),
+        BenchCommand::Log(a) => run_bench_log(a),
         BenchCommand::Loop(a) => {
             if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 86_400.0) {
                 return Err(CliError::bad_input(format!(

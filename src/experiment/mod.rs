@@ -2,6 +2,7 @@
 
 pub mod axis_series;
 pub mod figures;
+pub mod log_bench;
 pub mod model_bench;
 pub mod report;
 pub mod scene;
