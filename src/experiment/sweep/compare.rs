@@ -3,18 +3,35 @@
 use std::path::Path;
 
 use crate::config::Config;
-use crate::log::ShellState;
+use crate::log::read::Entry;
+use crate::log::{LogError, ShellState, TopicMessage};
 
 use super::{DynamicComparison, SweepError, TRACE_POINTS};
 
 /// θ_unwrapped of every `/shell/state` message of a finished MCAP, in log order.
+///
+/// Only that field is parsed (serde skips the others without converting their numbers):
+/// the comparison reads a million messages per sweep.
 pub fn read_theta(path: &Path) -> Result<Vec<f64>, SweepError> {
-    let mut states = crate::log::read::topic::<ShellState>(path)?;
-    let theta = states
-        .by_ref()
-        .map(|s| s.map(|s| s.message.theta_unwrapped_rad))
-        .collect::<Result<_, _>>()?;
-    states.require_complete()?;
+    #[derive(serde::Deserialize)]
+    struct Theta {
+        theta_unwrapped_rad: f64,
+    }
+    let mut reader = crate::log::read::open(path)?;
+    let mut theta = Vec::new();
+    while let Some(entry) = reader.next_entry() {
+        if let Entry::Message(m) = entry?
+            && m.channel.topic == ShellState::TOPIC
+        {
+            let t: Theta = m.decode().map_err(|source| LogError::Decode {
+                path: path.to_owned(),
+                topic: ShellState::TOPIC,
+                source,
+            })?;
+            theta.push(t.theta_unwrapped_rad);
+        }
+    }
+    reader.require_complete()?;
     Ok(theta)
 }
 
