@@ -27,6 +27,7 @@ mod hil_vcan;
 mod identify;
 mod identify_precession;
 mod live_view;
+mod log_format;
 mod log_roundtrip;
 mod log_servo;
 mod model_budget;
