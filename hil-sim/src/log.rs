@@ -6,7 +6,8 @@
 use std::path::Path;
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use precess::config::{BackendKind, Config};
+use precess::backend::BackendKind;
+use precess::config::Config;
 use precess::log::messages::EventKind;
 use precess::log::{
     ActuationCommand, DacWrite, EventDetail, FarEndApplied, LiveServer, LogOptions, LogSender,

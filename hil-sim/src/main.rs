@@ -9,7 +9,7 @@
 //! ```
 //!
 //! The shell is CONFIG's `[shell]`/`[actuators]` with its `[plant]` overrides; the feedback
-//! is sampled, delayed and noisy like a camera rig's (`precess::backend::sensor`).
+//! is sampled, delayed and noisy like a camera rig's (`precess::sense::sim`).
 //!
 //! One thread, one `poll` loop ([`session`]): read the wire (≤ 1 ms, through the
 //! controller's own transports, [`port`]), answer at once with the shared state machines
@@ -39,8 +39,10 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::Parser;
+use precess::backend::BackendKind;
 use precess::backend::transport::{SerialIo, SocketCanLink};
-use precess::config::{BackendKind, Config, calibration_from};
+use precess::config::live::{check_exposure, parse_bind};
+use precess::config::{Config, calibration_from};
 use precess::log::LiveServer;
 use precess::log::live;
 use precess::log::messages::EventKind;
@@ -143,9 +145,10 @@ fn start_live(a: &Args, cfg: &Config) -> Result<Option<LiveServer>, Failure> {
     let Some(addr) = &a.live else {
         return Ok(None);
     };
-    let bad = |e: live::LiveError| Failure::BadInput(format!("--live: {e}"));
-    let bind = live::parse_bind(addr.as_deref().unwrap_or(args::DEFAULT_LIVE_BIND)).map_err(bad)?;
-    let exposed = live::check_exposure(bind, a.live_bind_any).map_err(bad)?;
+    let bad = |e: &dyn std::fmt::Display| Failure::BadInput(format!("--live: {e}"));
+    let bind =
+        parse_bind(addr.as_deref().unwrap_or(args::DEFAULT_LIVE_BIND)).map_err(|e| bad(&e))?;
+    let exposed = check_exposure(bind, a.live_bind_any).map_err(|e| bad(&e))?;
     let server = LiveServer::start(&live::LiveOptions {
         bind,
         hz: cfg.live.hz,
@@ -153,7 +156,7 @@ fn start_live(a: &Args, cfg: &Config) -> Result<Option<LiveServer>, Failure> {
     })
     .map_err(|e| match e {
         live::LiveError::Start { .. } => Failure::Runtime(format!("--live: {e}")),
-        e => bad(e),
+        e => bad(&e),
     })?;
     if exposed {
         eprintln!(
@@ -233,8 +236,8 @@ fn run(a: Args) -> Result<(), Failure> {
         },
         2 * heartbeat_ms
     );
-    let sensor = precess::backend::sensor::SimSensor::new(
-        precess::config::SensorSpec {
+    let sensor = precess::sense::SimSensor::new(
+        precess::sense::SensorSpec {
             rate_hz: a.feedback_hz,
             latency_s: a.feedback_latency_ms * 1e-3,
             noise_rad: a.feedback_noise_rad,
@@ -242,7 +245,7 @@ fn run(a: Args) -> Result<(), Failure> {
             seed: a.feedback_seed,
             stop_after_s: None,
         },
-        precess::control::AxisMap::of_shell(&shell),
+        precess::model::AxisMap::of_shell(&shell),
     );
     let result = session.run(&STOP, sensor, a.feedback_stop_after_s);
     if let Some(server) = &live {

@@ -7,9 +7,8 @@ use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use precess::backend::sensor::SimSensor;
-use precess::log::MeasuredSample;
 use precess::log::messages::EventKind;
+use precess::sense::{MeasuredSample, SimSensor};
 use precess::wire::canopen::{CanFrame, Feedback, FeedbackCodes};
 use precess::wire::peer::PeerEvent;
 

@@ -2,24 +2,27 @@
 //! go to the safe state", with an error whose [`ErrorKind`] drives the control loop's
 //! reaction.
 //!
-//! Configuration is out of the trait's scope: a factory builds a backend from a validated
-//! config; the trait only does I/O. The protocols themselves are pure state machines in
-//! [`crate::wire`]; this module owns the threads, ports and sockets.
+//! Configuration is out of the trait's scope, and this module never reads the config: the
+//! config builds a [`BackendPlan`] (plain, checked data: `Config::backend_plan`) and
+//! [`BackendPlan::open`] opens it; the trait only does I/O. The protocols themselves are
+//! pure state machines in [`crate::wire`]; this module owns the threads, ports and sockets.
 //!
+//! - [`kind`]: which backend ([`BackendKind`]), the name shared by config, backends and log;
 //! - [`sim`]: the UC model in-process (the embedded default);
-//! - [`factory`]: a backend from a validated config;
+//! - [`factory`]: opening a [`BackendPlan`];
 //! - [`link`]: the hardware link drivers (`serial`, `slcan`, `can`) and their I/O thread;
 //! - [`transport`]: the serial port and the SocketCAN socket under them;
 //! - [`trip`]: what a trip of the far end is ([`TripCause`]) and the recovery's progress.
 
 pub mod factory;
+pub mod kind;
 pub mod link;
-pub mod sensor;
 pub mod sim;
 pub mod transport;
 pub mod trip;
 
-pub use factory::{BackendPlan, FactoryError, HardwareOptions, open_backend, plan_backend};
+pub use factory::{BackendPlan, FactoryError, HardwareOptions};
+pub use kind::BackendKind;
 pub use link::HwBackend;
 pub use sim::SimBackend;
 pub use trip::{RecoveryPoll, Trip, TripCause};
@@ -28,9 +31,8 @@ use std::fmt;
 use std::sync::Arc;
 use std::time::Duration;
 
-use crate::config::BackendKind;
-use crate::log::MeasuredSample;
 use crate::model::ShellSample;
+use crate::sense::MeasuredSample;
 
 /// What kind of failure a backend reports; the loop decides between retry and safe state on
 /// this alone.

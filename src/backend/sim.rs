@@ -4,12 +4,11 @@
 //! ([`SimBackend::with_sensor`], `[sensor]`) it also delivers measured samples: the truth
 //! goes to `/shell/state`, the samples to the servo and `/shell/measured`.
 
-use super::sensor::SimSensor;
 use super::{BackendError, DacBackend, Telemetry};
-use crate::config::BackendKind;
-use crate::log::MeasuredSample;
+use crate::backend::BackendKind;
 use crate::model::simulated::{ShellSample, SimulatedShell};
 use crate::model::{ActuatorParams, ShellParams};
+use crate::sense::{MeasuredSample, SimSensor};
 
 pub use crate::model::simulated::SimFidelity;
 

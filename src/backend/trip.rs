@@ -21,7 +21,7 @@ use std::fmt;
 use std::time::Duration;
 
 use super::{BackendError, ErrorKind};
-use crate::config::BackendKind;
+use crate::backend::BackendKind;
 
 /// Why the backend tripped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -7,8 +7,10 @@ use clap::Args;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
-use precess::backend::{BackendPlan, EmergencyStop, FactoryError, HardwareOptions, plan_backend};
-use precess::config::{BackendKind, Config};
+use precess::backend::BackendKind;
+use precess::backend::{BackendPlan, EmergencyStop, FactoryError, HardwareOptions};
+use precess::config::Config;
+use precess::config::live::{check_exposure, parse_bind};
 use precess::control::Servo;
 use precess::log::live::{self, LiveOptions, LiveServer};
 use precess::log::messages::EventKind;
@@ -75,9 +77,9 @@ fn start_live(a: &RunArgs, cfg: &Config) -> Result<Option<LiveServer>, CliError>
         return Ok(None);
     };
     let text = addr.as_deref().unwrap_or(&cfg.live.bind);
-    let bad = |e: live::LiveError| CliError::bad_input(format!("--live: {e}"));
-    let bind = live::parse_bind(text).map_err(bad)?;
-    let exposed = live::check_exposure(bind, a.live_bind_any).map_err(bad)?;
+    let bad = |e: &dyn std::fmt::Display| CliError::bad_input(format!("--live: {e}"));
+    let bind = parse_bind(text).map_err(|e| bad(&e))?;
+    let exposed = check_exposure(bind, a.live_bind_any).map_err(|e| bad(&e))?;
     let server = LiveServer::start(&LiveOptions {
         bind,
         hz: cfg.live.hz,
@@ -85,7 +87,7 @@ fn start_live(a: &RunArgs, cfg: &Config) -> Result<Option<LiveServer>, CliError>
     })
     .map_err(|e| match e {
         live::LiveError::Start { .. } => CliError::failure(format!("--live: {e}")),
-        e => bad(e),
+        e => bad(&e),
     })?;
     if exposed {
         eprintln!(
@@ -186,7 +188,7 @@ fn prepare(a: &RunArgs, verbosity: Verbosity) -> Result<Prepared, CliError> {
         port: a.port.clone(),
         arm: a.arm,
     };
-    let backend = plan_backend(&cfg, &opts).map_err(|e| match e {
+    let backend = cfg.backend_plan(&opts).map_err(|e| match e {
         FactoryError::BadInput(m) => CliError::bad_input(format!("{config_name}: {m}")),
         other => CliError::failure(other.to_string()),
     })?;
@@ -616,7 +618,10 @@ fn print_report(r: &LoopReport, log: &str, written: u64, dropped: u64, wall: Dur
 
 /// The servo of `cfg` (exit 2 if its reference cannot be reached), its limits on stderr.
 fn servo_of(cfg: &Config, config_name: &str) -> Result<Servo, CliError> {
-    let servo = Servo::new(cfg).map_err(|e| CliError::bad_input(format!("{config_name}: {e}")))?;
+    let servo = cfg
+        .servo_plan()
+        .and_then(|plan| Servo::new(&plan))
+        .map_err(|e| CliError::bad_input(format!("{config_name}: {e}")))?;
     let l = servo.limits();
     eprintln!(
         "servo: {} shape at {} V; rate limit |dφ/dt| ≤ {:.3} rad/s, |d²φ/dt²| ≤ {:.3} rad/s² \

@@ -3,7 +3,8 @@
 
 use std::collections::BTreeMap;
 
-use precess::config::{BackendKind, Config, embedded, read_config_file};
+use precess::backend::BackendKind;
+use precess::config::{Config, embedded, read_config_file};
 use precess::log::LogAttachment;
 use sha2::{Digest, Sha256};
 

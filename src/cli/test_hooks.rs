@@ -3,10 +3,10 @@
 //! thread hang for good in the backend write of tick N, as a tick stuck anywhere would,
 //! so that the watchdog behind the stop signals can be tested from outside.
 
+use precess::backend::BackendKind;
 use precess::backend::{
     BackendError, BackendNotice, DacBackend, DacWriteInfo, EmergencyStop, Telemetry,
 };
-use precess::config::BackendKind;
 
 /// The environment variable naming the tick at which to hang.
 pub const HANG_AT_TICK: &str = "PRECESS_TEST_HANG_AT_TICK";

@@ -1,46 +1,10 @@
 //! `[backend]` and its sub-tables: which D/A backend, its device settings and the
 //! calibration of the D/A chain.
 
-use std::fmt;
-
-use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use crate::backend::BackendKind;
 use crate::wire::calibration::{Calibration, CalibrationError, ChannelCalibration, DacEncoding};
-
-/// Which D/A backend: `backend.kind` in the config, what `DacBackend::kind` reports, and the
-/// `backend` field of `/dac/write` (the same lower-case names in TOML, JSON and the schema).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, JsonSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum BackendKind {
-    /// The UC model in-process (default; no arming).
-    #[default]
-    Sim,
-    /// CANopen CiA 401 over SocketCAN.
-    Can,
-    /// The same CANopen frames through a Lawicel serial-line CAN adapter.
-    Slcan,
-    /// The binary serial D/A bridge protocol.
-    Serial,
-}
-
-impl BackendKind {
-    /// The config spelling (also the JSON value and the name in messages).
-    pub fn as_str(self) -> &'static str {
-        match self {
-            BackendKind::Sim => "sim",
-            BackendKind::Can => "can",
-            BackendKind::Slcan => "slcan",
-            BackendKind::Serial => "serial",
-        }
-    }
-}
-
-impl fmt::Display for BackendKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
 
 /// `[backend] on_trip`: what a run does when the far end trips (is, or may have been, at
 /// 0 V by itself: docs/safety.md).

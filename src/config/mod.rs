@@ -19,9 +19,10 @@
 
 pub mod angle;
 mod backend;
+mod backend_plan;
 pub mod embedded;
 mod error;
-mod live;
+pub mod live;
 mod model_params;
 mod servo;
 mod source;
@@ -36,17 +37,17 @@ use toml::{Table, Value};
 use crate::actuation::{
     Actuator, Cardioid, DEFAULT_SLEW_V_PER_S, Envelope, HARD_MAX_V, HARD_MIN_V, Limits, SafetyChain,
 };
+use crate::backend::BackendKind;
 
 pub use backend::{
-    BackendConfig, BackendKind, CAN_BITRATES, CalibrationConfig, CanConfig, CanOpenSettings,
+    BackendConfig, CAN_BITRATES, CalibrationConfig, CanConfig, CanOpenSettings,
     DEFAULT_MAX_RECOVERIES, MAX_RECOVERIES_LIMIT, OnTrip, SerialConfig, SlcanConfig,
     calibration_from,
 };
 pub use error::ConfigError;
 pub use live::LiveConfig;
 pub use servo::{
-    FeedforwardKind, MAX_TRAJECTORY_ROWS, PlantConfig, ReferenceKind, SensorConfig, SensorSpec,
-    ServoConfig, WaveShape,
+    MAX_TRAJECTORY_ROWS, PlantConfig, ReferenceKind, SensorConfig, ServoConfig, WaveShape,
 };
 pub use source::{EmbeddedResolver, FsResolver, IncludeResolver, Provenance, read_config_file};
 

@@ -20,7 +20,9 @@ use toml::{Table, Value};
 
 use super::{Config, ConfigError, Fidelity, Provenance};
 use crate::actuation::Shape;
+use crate::control::{FeedforwardKind, Reference, ServoError, ServoPlan, ServoSettings};
 use crate::model::{ActuatorParams, Material, ModelError, ShellParams, SimFidelity};
+use crate::sense::SensorSpec;
 
 /// `[waveform] shape`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -53,18 +55,6 @@ pub enum ReferenceKind {
     Rate,
     /// Linear interpolation of `trajectory_csv` (`t_s,phi_rad`).
     Trajectory,
-}
-
-/// `[servo] feedforward`: how the phase is computed from the wanted axis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FeedforwardKind {
-    /// The inverse of the model's stable branch (default).
-    #[default]
-    Model,
-    /// The paper's open loop: the phase is twice the axis angle (exact for an isotropic
-    /// shell; the cardioid law at ω = 2·axis rate).
-    Paper,
 }
 
 /// `[servo]`: closed-loop axis control in `precess run`.
@@ -212,34 +202,67 @@ pub struct PlantConfig {
     pub fidelity: Option<Fidelity>,
 }
 
-/// The sensor of the sim backend, in SI units.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SensorSpec {
-    /// Sample rate, Hz.
-    pub rate_hz: f64,
-    /// Delay from sample to delivery, s.
-    pub latency_s: f64,
-    /// Gaussian noise on θ, rad (standard deviation).
-    pub noise_rad: f64,
-    /// Quantisation of θ, rad (0: none).
-    pub quantisation_rad: f64,
-    /// Noise seed.
-    pub seed: u64,
-    /// Nothing is delivered after this run time, s.
-    pub stop_after_s: Option<f64>,
+impl ServoConfig {
+    /// The reference of `[servo]`, the axis starting at `start_rad`.
+    pub fn reference(&self, start_rad: f64) -> Reference {
+        let s = self;
+        match s.reference {
+            ReferenceKind::Hold => Reference::Hold { phi_rad: s.phi_rad },
+            ReferenceKind::Steps => Reference::Steps {
+                start_rad,
+                steps: s.steps.clone(),
+            },
+            ReferenceKind::Rate => {
+                let rate = s.rate_rad_per_s.unwrap_or(0.0);
+                Reference::Rate {
+                    start_rad: s.phi_rad,
+                    rate_rad_per_s: rate,
+                    end_s: if rate != 0.0 {
+                        s.turns * std::f64::consts::PI / rate.abs()
+                    } else {
+                        0.0
+                    },
+                }
+            }
+            ReferenceKind::Trajectory => Reference::Trajectory {
+                samples: s.trajectory.clone(),
+            },
+        }
+    }
 }
 
-impl SensorSpec {
-    /// The ideal sensor: every tick at `rate_hz`, exact, no delay.
-    pub fn ideal(rate_hz: f64) -> Self {
-        Self {
-            rate_hz,
-            latency_s: 0.0,
-            noise_rad: 0.0,
-            quantisation_rad: 0.0,
-            seed: 1,
-            stop_after_s: None,
-        }
+impl Config {
+    /// What the servo is built from: `[servo]` with the model (`[shell]`, `[actuators]`),
+    /// the voltage law, the loop and the safety chain of this config.
+    ///
+    /// # Errors
+    /// [`ServoError::NoServo`] without a `[servo]` table; a model parameter the model refuses.
+    pub fn servo_plan(&self) -> Result<ServoPlan, ServoError> {
+        let s = self.servo.as_ref().ok_or(ServoError::NoServo)?;
+        Ok(ServoPlan {
+            shell: self.shell_params()?,
+            actuators: self.actuator_params()?,
+            shape: self.shape(),
+            amplitude_v: self.waveform.amplitude_v,
+            reference: s.reference(0.0),
+            settings: ServoSettings {
+                feedback: s.feedback,
+                feedforward: s.feedforward,
+                feedback_timeout_ms: s.feedback_timeout_ms,
+                feedback_abort_ms: s.feedback_abort_ms,
+                integral_time_s: s.integral_time_s,
+                max_correction_rad: s.max_correction_rad,
+                sensor_latency_ms: s.sensor_latency_ms,
+                outlier_gate_rad: s.outlier_gate_rad,
+                quasi_static_tolerance_rad: s.quasi_static_tolerance_rad,
+                band_margin_rad: s.band_margin_rad,
+            },
+            tick_rate_hz: self.tick_rate_hz(),
+            slew_v_per_s: self.limits.slew_v_per_s,
+            damping_ratio: self.model.damping_ratio,
+            envelope: self.envelope(),
+            dynamic: self.model.fidelity == Fidelity::Dynamic,
+        })
     }
 }
 

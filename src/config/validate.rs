@@ -2,8 +2,9 @@
 
 use std::fmt::Display;
 
-use super::{BackendKind, CAN_BITRATES, Config, ConfigError, MAX_RECOVERIES_LIMIT, WaveShape};
+use super::{CAN_BITRATES, Config, ConfigError, MAX_RECOVERIES_LIMIT, WaveShape};
 use crate::actuation::{HARD_MAX_V, Limits};
+use crate::backend::BackendKind;
 
 /// `x` is finite and in `[lo, hi]`.
 fn within(x: f64, lo: f64, hi: f64) -> bool {
@@ -423,12 +424,12 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
     )?;
 
     // [live]
-    if let Err(e) = crate::log::live::parse_bind(&c.live.bind) {
+    if let Err(e) = super::live::parse_bind(&c.live.bind) {
         return Err(k.fail(
             "live.bind",
             format!("{:?}", c.live.bind),
             match e {
-                crate::log::live::LiveError::BadAddress { reason, .. } => reason,
+                super::live::BindError::BadAddress { reason, .. } => reason,
                 other => other.to_string(),
             },
         ));

@@ -14,7 +14,8 @@
 
 use std::f64::consts::{PI, TAU};
 
-use super::law::{AxisMap, Law};
+use super::law::Law;
+use crate::model::AxisMap;
 
 /// Nodes per half-turn of the axis.
 pub const TABLE_NODES: usize = 4096;

@@ -18,11 +18,13 @@
 pub mod feedback;
 pub mod feedforward;
 pub mod law;
+pub mod plan;
 pub mod reference;
 mod servo;
 pub mod shaper;
 
 pub use feedforward::{Band, InverseTable, Unreachable};
-pub use law::{AxisMap, Law, ShapeThresholds, shape_thresholds};
+pub use law::{Law, ShapeThresholds, shape_thresholds};
+pub use plan::{FeedforwardKind, ServoPlan, ServoSettings};
 pub use reference::Reference;
 pub use servo::{Servo, ServoError, ServoEvent, ServoReport, ServoTick};

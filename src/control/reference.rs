@@ -1,8 +1,6 @@
 //! The reference: the wanted axis φ(τ) (unwrapped) and its rate, τ measured from the end of
 //! the ramp in. Built once from `[servo]`; evaluated every tick without allocating.
 
-use crate::config::{ReferenceKind, ServoConfig};
-
 /// The wanted axis over the plateau.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Reference {
@@ -35,32 +33,6 @@ pub enum Reference {
 }
 
 impl Reference {
-    /// The reference of `[servo]`, the axis starting at `start_rad`.
-    pub fn from_config(s: &ServoConfig, start_rad: f64) -> Self {
-        match s.reference {
-            ReferenceKind::Hold => Reference::Hold { phi_rad: s.phi_rad },
-            ReferenceKind::Steps => Reference::Steps {
-                start_rad,
-                steps: s.steps.clone(),
-            },
-            ReferenceKind::Rate => {
-                let rate = s.rate_rad_per_s.unwrap_or(0.0);
-                Reference::Rate {
-                    start_rad: s.phi_rad,
-                    rate_rad_per_s: rate,
-                    end_s: if rate != 0.0 {
-                        s.turns * std::f64::consts::PI / rate.abs()
-                    } else {
-                        0.0
-                    },
-                }
-            }
-            ReferenceKind::Trajectory => Reference::Trajectory {
-                samples: s.trajectory.clone(),
-            },
-        }
-    }
-
     /// (φ, dφ/dτ) at τ (s since the end of the ramp in; negative: before it).
     #[inline]
     pub fn at(&self, tau_s: f64) -> (f64, f64) {

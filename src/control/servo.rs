@@ -7,12 +7,12 @@ use std::f64::consts::PI;
 use super::feedback::{Observer, ObserverSettings, SampleOutcome, unwrap_near};
 use super::feedforward::{Band, InverseTable, MAX_BANDS};
 use super::law::Law;
+use super::plan::{FeedforwardKind, ServoPlan};
 use super::reference::Reference;
 use super::shaper::{SLEW_MARGIN, Shaper, ShaperLimits};
 use crate::actuation::{Shape, seconds_to_ticks};
-use crate::config::{Config, FeedforwardKind};
-use crate::log::MeasuredSample;
 use crate::model::ModelError;
+use crate::sense::MeasuredSample;
 
 /// Phase beyond a fold the command goes to make a crossing snap, rad.
 pub const CROSSING_OVERDRIVE_RAD: f64 = 0.05;
@@ -199,35 +199,28 @@ pub struct Servo {
 }
 
 impl Servo {
-    /// The servo of a validated config with `[servo]`: builds the inverse table of the
-    /// model's branch at `[waveform] amplitude_v` for the config's shape, derives the rate
-    /// limits, and refuses a reference inside an unreachable band.
-    pub fn new(cfg: &Config) -> Result<Self, ServoError> {
-        let table = Self::model_table(cfg)?;
-        Self::with_table(cfg, table)
+    /// The servo of a plan (`Config::servo_plan`): builds the inverse table of the model's
+    /// branch at the plan's amplitude for its shape, derives the rate limits, and refuses a
+    /// reference inside an unreachable band.
+    pub fn new(plan: &ServoPlan) -> Result<Self, ServoError> {
+        let table = Self::model_table(plan);
+        Self::with_table(plan, table)
     }
 
-    /// The inverse table of the config's model at its shape and amplitude (what
+    /// The inverse table of the plan's model at its shape and amplitude (what
     /// [`new`](Self::new) builds; runs of the same model may share it).
-    pub fn model_table(cfg: &Config) -> Result<InverseTable, ServoError> {
-        let law = Law::new(
-            &cfg.shell_params()?,
-            &cfg.actuator_params()?,
-            cfg.shape(),
-            cfg.waveform.amplitude_v,
-        );
-        Ok(InverseTable::build(&law, 0.0, 0.0))
+    pub fn model_table(plan: &ServoPlan) -> InverseTable {
+        let law = Law::new(&plan.shell, &plan.actuators, plan.shape, plan.amplitude_v);
+        InverseTable::build(&law, 0.0, 0.0)
     }
 
     /// [`new`](Self::new) with a table built by [`model_table`](Self::model_table) for the
     /// same model, shape and amplitude.
-    pub fn with_table(cfg: &Config, table: InverseTable) -> Result<Self, ServoError> {
-        let s = cfg.servo.as_ref().ok_or(ServoError::NoServo)?;
-        let shell = cfg.shell_params()?;
-        let act = cfg.actuator_params()?;
-        let shape: Shape = cfg.shape();
-        let amplitude_v = cfg.waveform.amplitude_v;
-        let law = Law::new(&shell, &act, shape, amplitude_v);
+    pub fn with_table(plan: &ServoPlan, table: InverseTable) -> Result<Self, ServoError> {
+        let s = &plan.settings;
+        let shape: Shape = plan.shape;
+        let amplitude_v = plan.amplitude_v;
+        let law = Law::new(&plan.shell, &plan.actuators, shape, amplitude_v);
         let phi_start = 0.0;
         if table.phase_of(phi_start).is_err() {
             return Err(ServoError::NoBranch {
@@ -235,7 +228,7 @@ impl Servo {
                 amplitude_v,
             });
         }
-        let reference = Reference::from_config(s, phi_start);
+        let reference = plan.reference.clone();
         for (a, b) in reference.covered_intervals() {
             for band in table.bands() {
                 if band.meets(a, b) {
@@ -263,21 +256,21 @@ impl Servo {
                 edge(b.hi_rad, 2.0 * b.hi_rad),
             );
         }
-        let rate_hz = cfg.tick_rate_hz();
+        let rate_hz = plan.tick_rate_hz;
         let dt_s = 1.0 / rate_hz;
-        let max_rate = Shape::max_phase_rate_rad_per_s(amplitude_v, cfg.limits.slew_v_per_s);
+        let max_rate = Shape::max_phase_rate_rad_per_s(amplitude_v, plan.slew_v_per_s);
         let limits = ShaperLimits::derive(
             s.quasi_static_tolerance_rad,
             table.omega_n_min(),
-            cfg.model.damping_ratio,
+            plan.damping_ratio,
             table.dphi_dt_min(),
             max_rate,
         );
         let latency_ticks = seconds_to_ticks(s.sensor_latency_ms * 1e-3, rate_hz);
-        let envelope = cfg.envelope();
+        let envelope = plan.envelope;
         let ms_ticks = |ms: f64| seconds_to_ticks(ms * 1e-3, rate_hz).max(1);
         let phase = table.phase_of(phi_start).map_or(0.0, |(t, _)| t);
-        let dynamic = cfg.model.fidelity == crate::config::Fidelity::Dynamic;
+        let dynamic = plan.dynamic;
         Ok(Self {
             folds,
             ff: match s.feedforward {

@@ -11,8 +11,8 @@ use serde::{Deserialize, Serialize};
 pub use super::log_level::LogLevel;
 use super::record::EventDetail;
 use super::scene::FoxgloveTime;
+use crate::backend::BackendKind;
 use crate::backend::ErrorKind;
-use crate::config::BackendKind;
 
 /// Topic names, one constant per channel of a run log.
 pub mod topics {
@@ -160,18 +160,6 @@ impl ShellState {
             snap: s.snap.is_some(),
         }
     }
-}
-
-/// Feedback measured on the far side of a hardware link (`hil-sim`, a camera rig), as a
-/// backend hands it to the loop: the data of [`ShellMeasured`] without its time.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct MeasuredSample {
-    /// θ, rad.
-    pub theta_rad: f64,
-    /// φ, rad.
-    pub phi_rad: f64,
-    /// w at point A, m.
-    pub w_a_m: f64,
 }
 
 /// `/shell/measured`: the state reported back by `hil-sim` (or a camera rig).

@@ -41,7 +41,7 @@ pub use error::LogError;
 pub use live::{LiveOptions, LiveServer, LiveStats};
 pub use messages::{
     ActuationCommand, DacWrite, Event, EventKind, FarEndApplied, LogLevel, LogLine, LoopTiming,
-    MeasuredSample, ServoState, ShellMeasured, ShellState, TopicMessage, WriteResult, topics,
+    ServoState, ShellMeasured, ShellState, TopicMessage, WriteResult, topics,
 };
 pub use options::{CONFIG_METADATA_NAME, LogAttachment, LogOptions, LogStats};
 pub use read::{LogReader, ReadStatus, Stamped};

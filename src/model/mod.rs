@@ -2,6 +2,7 @@
 //! clocks, no logging.
 //!
 //! - [`params`]: parameters and their validation (eq:Dmatrix);
+//! - [`axis`]: the axis φ of the cylinder at a cone angle θ and back (eq:phitheta);
 //! - [`cone`]: coordinates k ↔ κ (eq:ccoorho) and the cone (eq:conedef, eq:konC, eq:phitheta);
 //! - [`frame`]: the rotated cone frame of a non-orthotropic stiffness (d13, d23 ≠ 0);
 //! - [`energy`]: U(θ) and its derivatives (eq:mincone2, eq:kmtheta);
@@ -17,6 +18,7 @@
 //! - [`fit`]: Levenberg–Marquardt least squares with uncertainties from the Jacobian;
 //! - [`precession_fit`]: α, d13, d23, χ scale and phase offset from a measured φ(t).
 
+pub mod axis;
 pub mod cone;
 pub mod dynamic;
 pub mod energy;
@@ -34,6 +36,7 @@ pub mod simulated;
 pub mod threshold;
 pub mod tracker;
 
+pub use axis::AxisMap;
 pub use cone::Cone;
 pub use energy::Potential;
 pub use equilibria::{Equilibria, Equilibrium, equilibria_of, wrap_tau};

@@ -1,6 +1,6 @@
 """A CANopen master nobody here wrote (the `canopen` package over python-can's `slcan`
 interface) driving `hil-sim --pty --protocol slcan` through config/precess-cia401.eds, for
-tests/canopen_peer.rs:
+tests/it/canopen_peer.rs:
 
     python master.py PTY EDS NODE_ID
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Installs the CANopen master of tests/canopen_peer.rs (tests/canopen/requirements.txt: the
+# Installs the CANopen master of tests/it/canopen_peer.rs (tests/canopen/requirements.txt: the
 # `canopen` package with python-can's slcan interface) into a virtual environment under
 # $TARGET/canopen-venv, once per requirements file, and copies master.py beside it. Needs
 # python3 >= 3.9 with the venv module (Debian: python3-venv). Prints the venv's python on its

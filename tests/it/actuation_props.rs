@@ -2,7 +2,7 @@
 //!
 //! Cases per property: `PROPTEST_CASES` if set (proptest reads it), else 100 000. These are
 //! cheap; for a long run use
-//! `PROPTEST_CASES=1000000 cargo test --release --test actuation_props` (1e6 per property).
+//! `PROPTEST_CASES=1000000 cargo test --release --test it actuation_props::` (1e6 per property).
 
 // Explicit channel indices and containment comparisons read like the spec.
 #![allow(clippy::needless_range_loop, clippy::manual_range_contains)]

@@ -6,7 +6,8 @@
 use std::f64::consts::PI;
 use std::path::Path;
 
-use precess::config::{BackendKind, Config, ConfigError, EmbeddedResolver};
+use precess::backend::BackendKind;
+use precess::config::{Config, ConfigError, EmbeddedResolver};
 
 const DIR: &str = "tests/fixtures/config";
 

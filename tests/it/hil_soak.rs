@@ -4,7 +4,7 @@
 //! slew limit at the far end, 0 V at the end, exit codes as documented).
 //!
 //! - `soak_60s` runs with `cargo test --workspace` (CI): one minute, seed 1;
-//! - `soak_10min` is run on demand: `cargo test --test hil_soak -- --ignored` (10 minutes;
+//! - `soak_10min` is run on demand: `cargo test --test it hil_soak:: -- --ignored` (10 minutes;
 //!   `PRECESS_SOAK_S` sets the length, `PRECESS_SOAK_SEED` the seed).
 //!
 //! A run that ends with a fault (exit 1: a far-end stall the link timed out on, the VM's own
@@ -133,7 +133,7 @@ fn soak_60s() {
 }
 
 #[test]
-#[ignore = "10 minutes in real time: cargo test --test hil_soak -- --ignored"]
+#[ignore = "10 minutes in real time: cargo test --test it hil_soak:: -- --ignored"]
 fn soak_10min() {
     let s = env_u64("PRECESS_SOAK_S").unwrap_or(600);
     soak(

@@ -257,7 +257,7 @@ fn vcan_no_module_is_a_timeout() {
 
 /// The fault matrix on SocketCAN: `hil-sim --can vcan0 --fault ...` and `precess run` (the
 /// `can` backend), both binaries in the VM, checked from both ends' logs like the
-/// pseudo-terminal matrix of `tests/hil_faults.rs` (no `corrupt`: CAN frames carry a CRC).
+/// pseudo-terminal matrix of `tests/it/hil_faults.rs` (no `corrupt`: CAN frames carry a CRC).
 #[test]
 #[ignore = "needs vcan0 (kernel CAN): bash tests/vcan/run.sh runs it in a VM"]
 fn vcan_fault_matrix() {

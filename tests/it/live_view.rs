@@ -393,7 +393,6 @@ fn a_client_that_stops_reading_does_not_stall_the_run() {
 #[test]
 fn hil_sim_and_the_controller_both_serve_a_live_view() {
     let _g = serial();
-    let _h = common::hil::serial_guard();
     let Some(dir) = client_dir() else { return };
     let scratch = scratch("hil");
     let sim_log = scratch.join("sim.mcap");

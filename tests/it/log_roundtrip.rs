@@ -627,7 +627,7 @@ fn creation_errors_name_the_file() {
 }
 
 /// Not a timed test: prints the writer's throughput for a virtual-time run with full logging
-/// (`cargo test --test log_roundtrip -- --ignored --nocapture`).
+/// (`cargo test --test it log_roundtrip:: -- --ignored --nocapture`).
 #[test]
 #[ignore]
 fn writer_throughput() {

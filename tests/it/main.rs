@@ -26,6 +26,7 @@ mod hil_soak;
 mod hil_vcan;
 mod identify;
 mod identify_precession;
+mod layers;
 mod live_view;
 mod log_roundtrip;
 mod log_servo;

@@ -477,7 +477,7 @@ fn tracker_follows_general_d() {
 /// brute-force reference nearest the tracked axis, for both fidelities.
 #[test]
 fn sim_backend_uses_the_general_d_from_the_config() {
-    use precess::backend::factory::{HardwareOptions, open_backend};
+    use precess::backend::factory::HardwareOptions;
     use precess::config::{Config, FsResolver};
     use precess::model::piezo::cardioid_volts;
     for fidelity in ["quasi_static", "dynamic"] {
@@ -490,14 +490,14 @@ fn sim_backend_uses_the_general_d_from_the_config() {
             Config::from_str_with_name(&text, "tests/fixtures/config/inline.toml", &FsResolver)
                 .unwrap();
         assert_eq!(cfg.shell_params().unwrap().density_kg_per_m3, 8960.0);
-        let mut b = open_backend(
-            &cfg,
-            &HardwareOptions {
+        let mut b = cfg
+            .backend_plan(&HardwareOptions {
                 port: None,
                 arm: false,
-            },
-        )
-        .unwrap();
+            })
+            .unwrap()
+            .open()
+            .unwrap();
         // Ramp the amplitude in over 2 s at 1 kHz, then hold t = 1 for 3 s (settles).
         let mut tick = 0u64;
         for i in 0..2000 {

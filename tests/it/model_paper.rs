@@ -502,7 +502,7 @@ fn scale_extremes_per_component_and_mixed() {
 /// The tracker at extreme scales: one cardioid cycle of k̄(t)·s for s = 2^±990 and 1e±300
 /// follows the same θ path, with the same snaps, as at s = 1 (θ is scale invariant; the
 /// path at s = 1 is checked against the independent gradient flow in
-/// `thresholds_bracketed_by_independent_gradient_flow` and `tests/model_tracker.rs`).
+/// `thresholds_bracketed_by_independent_gradient_flow` and `tests/it/model_tracker.rs`).
 #[test]
 fn tracker_at_extreme_scales() {
     use precess::model::tracker::QuasiStaticTracker;

@@ -105,13 +105,13 @@ fn servo_allocations_for(turns: f64) -> (u64, u64) {
         &precess::config::EmbeddedResolver,
     )
     .unwrap();
-    let mut servo = precess::control::Servo::new(&cfg).unwrap();
+    let mut servo = precess::control::Servo::new(&cfg.servo_plan().unwrap()).unwrap();
     let mut actuator = cfg.actuator().unwrap();
-    let mut backend = precess::backend::factory::open_backend(
-        &cfg,
-        &precess::backend::factory::HardwareOptions::default(),
-    )
-    .unwrap();
+    let mut backend = cfg
+        .backend_plan(&precess::backend::factory::HardwareOptions::default())
+        .unwrap()
+        .open()
+        .unwrap();
     let dir = common::scratch(&format!("alloc-servo-{turns}"));
     let options = LogOptions {
         servo: true,

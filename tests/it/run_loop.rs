@@ -8,9 +8,9 @@ use std::f64::consts::PI;
 use common::mock::Recorder;
 
 use precess::actuation::{Actuator, Cardioid, Envelope, Limits, SafetyChain};
+use precess::backend::BackendKind;
 use precess::backend::sim::{SimBackend, SimFidelity};
 use precess::backend::{BackendError, DacBackend, ErrorKind};
-use precess::config::BackendKind;
 use precess::model::piezo::cardioid_volts;
 use precess::model::{ActuatorParams, ShellParams};
 use precess::runtime::VirtualClock;

@@ -140,14 +140,16 @@ fn a_reference_in_an_unreachable_band_is_refused() {
     let mut refused = 0;
     for k in 0..60 {
         let phi = -1.2 + 0.06 * k as f64;
-        match Servo::new(&cfg(phi)) {
+        match Servo::new(&cfg(phi).servo_plan().unwrap()) {
             Ok(_) => assert!(reachable(phi), "φ {phi} accepted but unreachable"),
             Err(ServoError::Unreachable { phi_rad, band, .. }) => {
                 refused += 1;
                 assert_eq!(phi_rad, phi);
                 assert!(band.lo_rad < phi && phi < band.hi_rad, "{band:?}");
                 assert!(!reachable(phi), "φ {phi} refused but reachable");
-                let msg = Servo::new(&cfg(phi)).unwrap_err().to_string();
+                let msg = Servo::new(&cfg(phi).servo_plan().unwrap())
+                    .unwrap_err()
+                    .to_string();
                 assert!(
                     msg.contains("unreachable band") && msg.contains("amplitude_v = 1000"),
                     "{msg}"

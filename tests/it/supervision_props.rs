@@ -10,8 +10,9 @@ use std::collections::VecDeque;
 use std::time::Duration;
 
 use precess::actuation::{Actuator, Cardioid, Envelope, Limits, SafetyChain};
+use precess::backend::BackendKind;
 use precess::backend::{BackendError, DacBackend, ErrorKind, RecoveryPoll, TripCause};
-use precess::config::{BackendKind, OnTrip};
+use precess::config::OnTrip;
 use precess::log::{Event, LogOptions, LogWriter, read};
 use precess::runtime::VirtualClock;
 use precess::runtime::control_loop::{

@@ -107,9 +107,7 @@ fn short_sweep_summary_figures_thresholds_and_resume() {
     let dir = scratch("short");
     let config = short_config(&dir);
     let out = dir.join("out");
-    let started = Instant::now();
     let o = sweep(&config, &out);
-    let first_wall = started.elapsed();
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "sweep failed: {stderr}");
 
@@ -206,18 +204,13 @@ fn short_sweep_summary_figures_thresholds_and_resume() {
     }
     assert!(!before.keys().any(|k| k.ends_with(".tmp")));
 
-    // A rerun skips every finished run: fast, files untouched.
-    let started = Instant::now();
+    // A rerun skips every finished run: files untouched (its speed is not a test: a
+    // skipped run is seen in the message and the unchanged files).
     let o = sweep(&config, &out);
-    let rerun_wall = started.elapsed();
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{stderr}");
     assert!(stderr.contains("4 of 4 runs already finished"), "{stderr}");
     assert_eq!(mtimes(&out), before, "a rerun rewrote run files");
-    assert!(
-        rerun_wall < first_wall,
-        "rerun {rerun_wall:?} not faster than {first_wall:?}"
-    );
 
     // A run without its result file (interrupted) is redone; the others are kept.
     let victim = "qs_pi-10_1500V";

@@ -1,4 +1,4 @@
-// An independent Foxglove WebSocket client for tests/live_view.rs: the protocol client of the
+// An independent Foxglove WebSocket client for tests/it/live_view.rs: the protocol client of the
 // npm package @foxglove/ws-protocol over the `ws` package, payloads validated with ajv against
 // the JSON schemas the server advertises. Nothing of precess is used here.
 //

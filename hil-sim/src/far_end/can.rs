@@ -1,6 +1,6 @@
 //! The CANopen module directly on a SocketCAN interface.
 
-use precess::config::BackendKind;
+use precess::backend::BackendKind;
 use precess::wire::calibration::Calibration;
 use precess::wire::canopen::{CanFrame, FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback};
 use precess::wire::peer::{CanOpenNode, PeerEvent, SafeReason};

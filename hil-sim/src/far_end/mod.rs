@@ -8,7 +8,7 @@ pub mod can;
 pub mod serial;
 pub mod slcan;
 
-use precess::config::BackendKind;
+use precess::backend::BackendKind;
 use precess::wire::canopen::{CanFrame, FeedbackCodes};
 use precess::wire::peer::{CanOpenNode, PeerEvent};
 

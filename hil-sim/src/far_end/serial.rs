@@ -1,7 +1,7 @@
 //! The serial D/A bridge on a byte port: the frame decoder in front of the bridge's state
 //! machine.
 
-use precess::config::BackendKind;
+use precess::backend::BackendKind;
 use precess::wire::calibration::Calibration;
 use precess::wire::canopen::FeedbackCodes;
 use precess::wire::peer::SerialBridge;

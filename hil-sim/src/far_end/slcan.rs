@@ -1,7 +1,7 @@
 //! A CANopen module behind an SLCAN adapter on a byte port: command lines in, the adapter's
 //! replies and the module's frames (as SLCAN frame lines) out.
 
-use precess::config::BackendKind;
+use precess::backend::BackendKind;
 use precess::wire::calibration::Calibration;
 use precess::wire::canopen::{CanFrame, FeedbackCodes, NmtState, NodeId, encode_tpdo1_feedback};
 use precess::wire::peer::{CanOpenNode, SlcanAdapter};

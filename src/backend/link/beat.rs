@@ -4,9 +4,9 @@
 
 use std::time::{Duration, Instant};
 
+use crate::backend::BackendKind;
 use crate::backend::trip::stall_limit;
 use crate::backend::{BackendError, TripCause};
-use crate::config::BackendKind;
 
 /// The I/O thread's watch on its own heartbeat: the time of the last one sent, and the
 /// longest gap the far end's watchdog tolerates ([`stall_limit`]).

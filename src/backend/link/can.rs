@@ -27,11 +27,11 @@ use std::time::{Duration, Instant};
 use super::beat::BeatWatch;
 use super::io_thread::{Every, HwBackend, IoLoop, Shared, TxCodes, WINDOW, ack_timeout, start_io};
 use super::pacing::{Paced, Pacing};
+use crate::backend::BackendKind;
 use crate::backend::transport::{CanLink, SocketCanLink};
 use crate::backend::trip::{far_end_watchdog, silence_timeout};
 use crate::backend::{BackendError, ErrorKind, TripCause};
-use crate::config::BackendKind;
-use crate::log::MeasuredSample;
+use crate::sense::MeasuredSample;
 use crate::wire::calibration::{Calibration, Channel};
 use crate::wire::canopen::{
     self, CanFrame, CanOpenMessage, ModuleTrip, ModuleWatch, NmtCommand, NmtState, NodeId,

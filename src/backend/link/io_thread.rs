@@ -36,10 +36,10 @@ use std::time::{Duration, Instant};
 
 use crossbeam_queue::ArrayQueue;
 
+use crate::backend::BackendKind;
 use crate::backend::trip::{RecoveryPoll, TripCause};
 use crate::backend::{BackendError, BackendNotice, DacBackend, DacWriteInfo, ErrorKind, Telemetry};
-use crate::config::BackendKind;
-use crate::log::MeasuredSample;
+use crate::sense::MeasuredSample;
 use crate::wire::calibration::{Calibration, Channel};
 
 /// Codes waiting for the I/O thread (capacity of the tick → I/O queue).

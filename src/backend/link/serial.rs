@@ -24,11 +24,11 @@ use std::time::{Duration, Instant};
 use super::beat::BeatWatch;
 use super::io_thread::{Every, HwBackend, IoLoop, Shared, TxCodes, WINDOW, ack_timeout, start_io};
 use super::pacing::{Paced, Pacing};
+use crate::backend::BackendKind;
 use crate::backend::transport::SerialIo;
 use crate::backend::trip::far_end_watchdog;
 use crate::backend::{BackendError, ErrorKind, TripCause};
-use crate::config::BackendKind;
-use crate::log::MeasuredSample;
+use crate::sense::MeasuredSample;
 use crate::wire::calibration::{Calibration, Channel};
 use crate::wire::canopen::FeedbackCodes;
 use crate::wire::serial_frame::{

@@ -14,9 +14,9 @@ use std::time::{Duration, Instant};
 
 use super::can::{CanOpenParams, start};
 use super::io_thread::{HwBackend, ack_timeout};
+use crate::backend::BackendKind;
 use crate::backend::transport::{CanLink, SerialIo};
 use crate::backend::{BackendError, ErrorKind};
-use crate::config::BackendKind;
 use crate::wire::canopen::CanFrame;
 use crate::wire::slcan::{SlcanBitrate, SlcanCommand, SlcanEvent, SlcanParser, SlcanReply};
 

@@ -8,8 +8,8 @@ use std::io::{self, Write};
 use std::os::fd::{AsRawFd, FromRawFd, IntoRawFd};
 use std::time::Duration;
 
+use crate::backend::BackendKind;
 use crate::backend::{BackendError, ErrorKind};
-use crate::config::BackendKind;
 
 /// An open serial device.
 pub struct SerialIo {

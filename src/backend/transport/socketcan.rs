@@ -13,8 +13,8 @@ use std::time::{Duration, Instant};
 use socketcan::{CanSocket, EmbeddedFrame, Frame, Socket, SocketOptions, StandardId};
 
 use super::CanLink;
+use crate::backend::BackendKind;
 use crate::backend::{BackendError, ErrorKind};
-use crate::config::BackendKind;
 use crate::wire::canopen::CanFrame;
 
 const KIND: BackendKind = BackendKind::Can;

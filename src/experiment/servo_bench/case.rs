@@ -6,12 +6,10 @@ use std::f64::consts::PI;
 use serde::Serialize;
 
 use super::{BenchError, STEP_START_DEG, rad};
-use crate::backend::factory::{HardwareOptions, open_backend};
-use crate::backend::{BackendError, DacBackend, Telemetry};
-use crate::config::{
-    BackendKind, Config, FeedforwardKind, PlantConfig, ReferenceKind, SensorConfig, WaveShape,
-};
-use crate::control::{InverseTable, Reference, Servo};
+use crate::backend::factory::HardwareOptions;
+use crate::backend::{BackendError, BackendKind, DacBackend, Telemetry};
+use crate::config::{Config, PlantConfig, ReferenceKind, SensorConfig, WaveShape};
+use crate::control::{FeedforwardKind, InverseTable, Servo};
 use crate::runtime::VirtualClock;
 use crate::runtime::control_loop::{
     LoopOptions, LoopSettings, Progress, StopSignal, run_servo_loop,
@@ -292,12 +290,16 @@ impl Case {
     pub fn run(&self, base: &Config, table: InverseTable) -> Result<CaseResult, BenchError> {
         let name = self.name();
         let cfg = self.config(base)?;
-        let mut servo = Servo::with_table(&cfg, table).map_err(|source| BenchError::Servo {
+        let servo_error = |source| BenchError::Servo {
             case: name.clone(),
             source,
-        })?;
+        };
+        let plan = cfg.servo_plan().map_err(servo_error)?;
+        let mut servo = Servo::with_table(&plan, table).map_err(servo_error)?;
         let mut actuator = cfg.actuator()?;
-        let inner = open_backend(&cfg, &HardwareOptions::default())
+        let inner = cfg
+            .backend_plan(&HardwareOptions::default())
+            .and_then(|plan| plan.open())
             .map_err(|e| BenchError::BadOption(format!("{name}: {e}")))?;
         let env = actuator.envelope;
         let mut rec = Recorder {
@@ -335,7 +337,7 @@ impl Case {
         let start = env.ramp_in_ticks();
         let stop = env.stop_tick().min(rec.phi.len() as u64);
         let s = cfg.servo.as_ref().expect("a bench case has [servo]");
-        let reference = Reference::from_config(s, 0.0);
+        let reference = s.reference(0.0);
         let tau = |tick: u64| (tick as f64 - start as f64) / rate_hz;
         let err_deg = |tick: u64| (rec.phi[tick as usize] - reference.at(tau(tick)).0).to_degrees();
         let mut out = CaseResult {

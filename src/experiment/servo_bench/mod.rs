@@ -149,10 +149,11 @@ pub fn run_bench(base: &Config, opts: &BenchOptions) -> Result<BenchOutcome, Ben
             test: Test::Hold { deg: 30.0 },
         };
         let cfg = probe.config(base)?;
-        Servo::model_table(&cfg).map_err(|source| BenchError::Servo {
+        let plan = cfg.servo_plan().map_err(|source| BenchError::Servo {
             case: probe.name(),
             source,
-        })
+        })?;
+        Ok::<_, BenchError>(Servo::model_table(&plan))
     });
     let [t_card, t_win] = tables;
     let (t_card, t_win) = (t_card?, t_win?);

@@ -1,9 +1,10 @@
 //! One run of the loop through a [`Probe`]: the backend wrapper that records θ at the plateau
 //! ends, the snaps and a decimated trace while the loop drives the config's backend.
 
-use crate::backend::factory::{FactoryError, HardwareOptions, open_backend};
+use crate::backend::BackendKind;
+use crate::backend::factory::{FactoryError, HardwareOptions};
 use crate::backend::{BackendError, DacBackend, Telemetry};
-use crate::config::{BackendKind, Config};
+use crate::config::Config;
 use crate::log::LogSender;
 use crate::model::Cone;
 use crate::runtime::control_loop::{
@@ -20,12 +21,14 @@ pub fn build_backend(
     cfg: &Config,
     opts: &HardwareOptions,
 ) -> Result<Box<dyn DacBackend + Send>, SweepError> {
-    open_backend(cfg, opts).map_err(|e| match e {
-        FactoryError::BadInput(m) => {
-            SweepError::BadOption(format!("{}: {m}", cfg.provenance.root()))
-        }
-        FactoryError::Open(error) => SweepError::Backend { error },
-    })
+    cfg.backend_plan(opts)
+        .and_then(|plan| plan.open())
+        .map_err(|e| match e {
+            FactoryError::BadInput(m) => {
+                SweepError::BadOption(format!("{}: {m}", cfg.provenance.root()))
+            }
+            FactoryError::Open(error) => SweepError::Backend { error },
+        })
 }
 
 /// The backend wrapper that records what the loop drove (θ at the plateau ends, snaps, a

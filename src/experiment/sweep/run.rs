@@ -6,8 +6,9 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use crate::backend::BackendKind;
 use crate::backend::factory::HardwareOptions;
-use crate::config::{BackendKind, Config, Fidelity};
+use crate::config::{Config, Fidelity};
 use crate::runtime::RealtimeOptions;
 use crate::runtime::control_loop::StopSignal;
 

@@ -16,7 +16,8 @@ use crate::log::messages::{
     ActuationCommand, DacWrite, EventKind, LoopTiming, ServoState, ShellMeasured, ShellState,
     WriteResult,
 };
-use crate::log::{EventDetail, FaultReason, MeasuredSample, Record};
+use crate::log::{EventDetail, FaultReason, Record};
+use crate::sense::MeasuredSample;
 
 use super::state::{LoopState, Tick};
 use super::supervision::stall_error;

@@ -1,7 +1,7 @@
 //! The object dictionary the CiA 401 module of [`CanOpenNode`] answers SDO uploads (reads)
 //! from, its supervision and readback objects (0x1017, 0x1029, 0x1801, 0x1A01, written by
 //! the master) included, as described by `config/precess-cia401.eds` (one source of truth
-//! for the values is this file; `tests/canopen_peer.rs` reads the EDS and this dictionary
+//! for the values is this file; `tests/it/canopen_peer.rs` reads the EDS and this dictionary
 //! against each other through a third-party CANopen master).
 //!
 //! Only expedited uploads (≤ 4 bytes) exist here: every object is at most an UNSIGNED32.

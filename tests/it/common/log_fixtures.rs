@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use precess::config::BackendKind;
+use precess::backend::BackendKind;
 use precess::log::read;
 use precess::log::{
     ActuationCommand, DacWrite, EventDetail, EventKind, FaultReason, LogLine, LoopTiming, Record,

@@ -1,8 +1,8 @@
 //! A mock D/A backend that records every write, for asserting the exact sequence of
 //! voltages; it can be told to fail from a tick on.
 
+use precess::backend::BackendKind;
 use precess::backend::{BackendError, DacBackend, ErrorKind};
-use precess::config::BackendKind;
 
 /// Records every write (the last one overwritten beyond 4 million, for 1e7-tick runs).
 #[derive(Default)]

@@ -167,7 +167,7 @@ pub fn was_sent(sent: &[[i32; 3]], codes: [i32; 3]) -> bool {
 /// finished, the controller's last command 0 V, and at the far end: nothing outside the
 /// window, no step beyond the slew limit, 0 V at the end. With `corrupted_wire`, a change to
 /// codes the controller never sent (a frame corrupted on its way) and the change after it
-/// are not steps of the controller's: `tests/hil_faults.rs`'s corruption test bounds how long they
+/// are not steps of the controller's: `tests/it/hil_faults.rs`'s corruption test bounds how long they
 /// last.
 pub fn check_safety(r: &Run, corrupted_wire: bool) -> Checked {
     let code = r.status.code().unwrap_or_else(|| {

@@ -10,10 +10,39 @@
 
 use std::f64::consts::TAU;
 
-use crate::config::SensorSpec;
-use crate::control::AxisMap;
-use crate::log::MeasuredSample;
-use crate::model::ShellSample;
+use crate::model::{AxisMap, ShellSample};
+use crate::sense::MeasuredSample;
+
+/// The sensor of the sim backend, in SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorSpec {
+    /// Sample rate, Hz.
+    pub rate_hz: f64,
+    /// Delay from sample to delivery, s.
+    pub latency_s: f64,
+    /// Gaussian noise on θ, rad (standard deviation).
+    pub noise_rad: f64,
+    /// Quantisation of θ, rad (0: none).
+    pub quantisation_rad: f64,
+    /// Noise seed.
+    pub seed: u64,
+    /// Nothing is delivered after this run time, s.
+    pub stop_after_s: Option<f64>,
+}
+
+impl SensorSpec {
+    /// The ideal sensor: every tick at `rate_hz`, exact, no delay.
+    pub fn ideal(rate_hz: f64) -> Self {
+        Self {
+            rate_hz,
+            latency_s: 0.0,
+            noise_rad: 0.0,
+            quantisation_rad: 0.0,
+            seed: 1,
+            stop_after_s: None,
+        }
+    }
+}
 
 /// Slack on time comparisons, s (tick times are rounded).
 const TIME_SLACK_S: f64 = 1e-9;
