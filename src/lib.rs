@@ -12,4 +12,5 @@ pub mod fields;
 pub mod log;
 pub mod model;
 pub mod runtime;
+pub mod sense;
 pub mod wire;

@@ -13,7 +13,7 @@ use std::io::Cursor;
 use std::path::Path;
 use std::time::Instant;
 
-use crate::backend::factory::{HardwareOptions, open_backend};
+use crate::backend::factory::HardwareOptions;
 use crate::config::Config;
 use crate::log::json::JsonMessage;
 use crate::log::mcap_file::{McapFile, McapFileOptions};
@@ -101,7 +101,10 @@ pub enum LogBenchError {
 /// One virtual-time run; (wall s, ticks, records written).
 fn run_once(cfg: &Config, log: Option<&Path>) -> Result<(f64, u64, u64), LogBenchError> {
     let run = |e: &dyn std::fmt::Display| LogBenchError::Run(e.to_string());
-    let mut backend = open_backend(cfg, &HardwareOptions::default()).map_err(|e| run(&e))?;
+    let mut backend = cfg
+        .backend_plan(&HardwareOptions::default())
+        .and_then(|plan| plan.open())
+        .map_err(|e| run(&e))?;
     if backend.kind().as_str() != "sim" {
         return Err(LogBenchError::BadInput(format!(
             "{}: bench log runs the sim backend in virtual time (backend.kind = \"sim\")",

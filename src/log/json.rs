@@ -250,7 +250,7 @@ mod tests {
             });
             same(&DacWrite {
                 t_s: x,
-                backend: crate::config::BackendKind::Slcan,
+                backend: crate::backend::BackendKind::Slcan,
                 sequence: u64::MAX - i as u64,
                 codes: [i32::MIN, 0, i as i32],
                 volts: [x, y, x],

@@ -11,8 +11,8 @@ use serde::{Deserialize, Serialize};
 pub use super::log_level::LogLevel;
 use super::record::EventDetail;
 use super::scene::FoxgloveTime;
+use crate::backend::BackendKind;
 use crate::backend::ErrorKind;
-use crate::config::BackendKind;
 use crate::log_message;
 
 /// Topic names, one constant per channel of a run log.
@@ -164,32 +164,14 @@ impl ShellState {
     }
 }
 
-/// Feedback measured on the far side of a hardware link (`hil-sim`, a camera rig), as a
-/// backend hands it to the loop: the data of [`ShellMeasured`] without its time.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct MeasuredSample {
-    /// θ, rad.
-    pub theta_rad: f64,
-    /// φ, rad.
-    pub phi_rad: f64,
-    /// w at point A, m.
-    pub w_a_m: f64,
-}
-
-crate::log_message! {
+crate::measured_sample_fields!(log_message, {
     /// `/shell/measured`: the state reported back by `hil-sim` (or a camera rig).
     #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
-    pub struct ShellMeasured {
+    pub struct ShellMeasured from crate::sense::MeasuredSample {
         /// Run time τ in seconds.
         pub t_s: f64,
-        /// Measured θ, radians.
-        pub theta_rad: f64,
-        /// Measured axis φ, radians.
-        pub phi_rad: f64,
-        /// Measured displacement of point A, metres.
-        pub w_a_m: f64,
     }
-}
+}, { {} });
 
 crate::servo_tick_fields!(log_message, {
     /// `/servo/state`: what the servo did this tick (runs with `[servo]`). Angles are the axis φ,

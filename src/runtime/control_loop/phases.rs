@@ -16,7 +16,8 @@ use crate::log::messages::{
     ActuationCommand, DacWrite, EventKind, LoopTiming, ServoState, ShellMeasured, ShellState,
     WriteResult,
 };
-use crate::log::{EventDetail, FaultReason, MeasuredSample, Record};
+use crate::log::{EventDetail, FaultReason, Record};
+use crate::sense::MeasuredSample;
 
 use super::state::{LoopState, Tick};
 use super::supervision::stall_error;
@@ -340,12 +341,7 @@ impl LoopState<'_> {
             self.logger.send(Record::shell_state(lt, msg));
         }
         if let Some(m) = telemetry.measured {
-            let msg = ShellMeasured {
-                t_s: t.t_s,
-                theta_rad: m.theta_rad,
-                phi_rad: m.phi_rad,
-                w_a_m: m.w_a_m,
-            };
+            let msg = ShellMeasured::from_parts(t.t_s, &m);
             self.logger.send(Record::shell_measured(lt, msg));
         }
         telemetry.measured
