@@ -191,10 +191,19 @@ impl DynamicShell {
 
     /// I(θ) and I'(θ) = dI/dθ, kg·m².
     pub fn inertia_and_slope(&self, theta: f64, pot: &Potential) -> (f64, f64) {
-        let rates = self.basis.rates(pot, theta);
+        let (s, c) = theta.sin_cos();
+        let (i, di, _) = self.inertia_slope_k_sc(pot, s, c);
+        (i, di)
+    }
+
+    /// I, I' and the curvature k at (sin θ, cos θ): the same arithmetic as
+    /// [`inertia_and_slope`](Self::inertia_and_slope), for callers that have sin θ and cos θ.
+    fn inertia_slope_k_sc(&self, pot: &Potential, s: f64, c: f64) -> (f64, f64, f64) {
+        let rates = self.basis.rates_sc(pot, s, c);
         let j = self.disk.integrals(rates.k);
         let rho_h = self.shell.density_kg_per_m3 * self.shell.thickness_m;
-        inertia_and_slope(&rates, &j, rho_h)
+        let (i, di) = inertia_and_slope(&rates, &j, rho_h);
+        (i, di, rates.k)
     }
 
     /// The mechanical energy ½ I θ̇² + 2D U(θ) at the current state and target, J.
@@ -212,10 +221,12 @@ impl DynamicShell {
         let k0 = self.kbar;
         let two_d = 2.0 * self.shell.bending_stiffness_nm3;
         let pot_end = Potential::from_voigt(&self.cone, kbar_voigt);
-        let inertia = self.inertia(self.theta, &pot_end).max(1e-30);
+        let (sin0, cos0) = self.theta.sin_cos();
+        let (inertia, _, k_now) = self.inertia_slope_k_sc(&pot_end, sin0, cos0);
+        let inertia = inertia.max(1e-30);
         let c = self.damping;
         // Sub-step count from the local stiffness and speed.
-        let e = pot_end.eval(self.theta);
+        let e = pot_end.eval_sc(sin0, cos0);
         let omega = (two_d * e.d2u.abs() / inertia).sqrt() + c / inertia;
         let speed = self.theta_dot.abs() + (two_d * e.du.abs() / inertia).sqrt();
         let mut n = 1u32;
@@ -225,7 +236,6 @@ impl DynamicShell {
         if speed * dt_s > MAX_THETA_STEP_RAD {
             n = n.max((speed * dt_s / MAX_THETA_STEP_RAD).ceil() as u32);
         }
-        let k_now = self.basis.rates(&pot_end, self.theta).k;
         let work = u64::from(n) * 4 * self.disk.evaluation_cost(k_now);
         if n > MAX_SUBSTEPS
             || work > MAX_STEP_WORK
@@ -251,9 +261,10 @@ impl DynamicShell {
                 [0, 1, 2].map(|i| k0[i] + s * (kbar_voigt[i] - k0[i]))
             };
             let pot = Potential::from_voigt(&self.cone, k);
-            let (i, di) = self.inertia_and_slope(th, &pot);
+            let (sn, cs) = th.sin_cos();
+            let (i, di, _) = self.inertia_slope_k_sc(&pot, sn, cs);
             let i = i.max(1e-30);
-            (-two_d * pot.du(th) - c * om - 0.5 * di * om * om) / i
+            (-two_d * pot.du_sc(sn, cs) - c * om - 0.5 * di * om * om) / i
         };
         let (mut th, mut om) = (self.theta, self.theta_dot);
         for i in 0..n {

@@ -189,6 +189,12 @@ impl Potential {
     /// `κm'' = (N''Q − NQ'')/Q² − 2Q'(N'Q − NQ')/Q³`.
     pub fn kappa_m_derivs(&self, theta: f64) -> (f64, f64, f64) {
         let (s, c) = theta.sin_cos();
+        self.kappa_m_derivs_sc(s, c)
+    }
+
+    /// [`Potential::kappa_m_derivs`] from sin θ and cos θ.
+    #[inline]
+    pub fn kappa_m_derivs_sc(&self, s: f64, c: f64) -> (f64, f64, f64) {
         let [_, kd, kt] = self.kappa_bar;
         let (a, b) = (self.a, self.b);
         let (n, q) = self.nq(s, c);
@@ -319,10 +325,22 @@ impl Potential {
         self.du_unit(theta) * self.scale * self.scale
     }
 
+    /// [`Potential::du`] from sin θ and cos θ.
+    #[inline]
+    pub fn du_sc(&self, s: f64, c: f64) -> f64 {
+        self.du_unit_sc(s, c) * self.scale * self.scale
+    }
+
     /// U'(θ)/scale².
     #[inline]
     pub fn du_unit(&self, theta: f64) -> f64 {
         let (s, c) = theta.sin_cos();
+        self.du_unit_sc(s, c)
+    }
+
+    /// [`Potential::du_unit`] from sin θ and cos θ.
+    #[inline]
+    pub fn du_unit_sc(&self, s: f64, c: f64) -> f64 {
         let (n, q) = self.nq(s, c);
         let (g, _) = self.g_dg_sc(s, c);
         -n * g / (2.0 * q * q)

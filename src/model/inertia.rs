@@ -354,13 +354,18 @@ impl ConeBasis {
     /// k, φ and their derivatives at θ on `pot`.
     pub fn rates(&self, pot: &Potential, theta: f64) -> ShapeRates {
         let (s, c) = theta.sin_cos();
+        self.rates_sc(pot, s, c)
+    }
+
+    /// [`ConeBasis::rates`] from sin θ and cos θ (one `sin_cos` for the shape and κm).
+    pub fn rates_sc(&self, pot: &Potential, s: f64, c: f64) -> ShapeRates {
         let at = |c0: f64, cc: f64, cs: f64| -> [f64; 3] {
             [0, 1, 2].map(|i| c0 * self.e0[i] + cc * self.ec[i] + cs * self.es[i])
         };
         let v = at(1.0, c, s);
         let v1 = at(0.0, -s, c);
         let v2 = at(0.0, -c, -s);
-        let (km, km1, km2) = pot.kappa_m_derivs(theta);
+        let (km, km1, km2) = pot.kappa_m_derivs_sc(s, c);
         let tau = v[0] + v[1];
         let tau1 = v1[0] + v1[1];
         let tau2 = v2[0] + v2[1];
