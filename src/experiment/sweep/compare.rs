@@ -23,16 +23,34 @@ pub fn read_theta(path: &Path) -> Result<Vec<f64>, SweepError> {
         if let Entry::Message(m) = entry?
             && m.channel.topic == ShellState::TOPIC
         {
-            let t: Theta = m.decode().map_err(|source| LogError::Decode {
-                path: path.to_owned(),
-                topic: ShellState::TOPIC,
-                source,
-            })?;
-            theta.push(t.theta_unwrapped_rad);
+            let t = match theta_field(m.data) {
+                Some(t) => t,
+                None => {
+                    let t: Theta = m.decode().map_err(|source| LogError::Decode {
+                        path: path.to_owned(),
+                        topic: ShellState::TOPIC,
+                        source,
+                    })?;
+                    t.theta_unwrapped_rad
+                }
+            };
+            theta.push(t);
         }
     }
     reader.require_complete()?;
     Ok(theta)
+}
+
+/// `theta_unwrapped_rad` read straight from a `/shell/state` message as this log writes it
+/// (`..."theta_unwrapped_rad":<number>,...`; the message has no strings, so the key is found
+/// only where it is a key). `str::parse` rounds correctly, like serde_json's
+/// `float_roundtrip`: the same double. None for anything else (the caller decodes it).
+fn theta_field(data: &[u8]) -> Option<f64> {
+    const KEY: &[u8] = b"\"theta_unwrapped_rad\":";
+    let at = data.windows(KEY.len()).position(|w| w == KEY)? + KEY.len();
+    let rest = &data[at..];
+    let end = rest.iter().position(|&b| b == b',' || b == b'}')?;
+    std::str::from_utf8(&rest[..end]).ok()?.parse().ok()
 }
 
 pub(super) fn compare_theta(
@@ -72,4 +90,37 @@ pub(super) fn compare_theta(
         ticks: n as u64,
         diff_trace,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn theta_field_reads_the_double_serde_reads() {
+        for x in [
+            0.0,
+            -3.141592653589793,
+            2.5123595286972713,
+            1e-300,
+            -6.283185307179586e9,
+        ] {
+            let msg = ShellState {
+                t_s: 1.5,
+                theta_rad: 0.5,
+                theta_unwrapped_rad: x,
+                phi_rad: 0.1,
+                k_per_m: 4.2,
+                kappa_m: 2.4,
+                kbar_voigt: [3.2, 3.0, 0.3],
+                energy: 1.9,
+                w_a_m: 0.028,
+                snap: false,
+            };
+            let data = serde_json::to_vec(&msg).unwrap();
+            assert_eq!(theta_field(&data).map(f64::to_bits), Some(x.to_bits()));
+        }
+        assert_eq!(theta_field(br#"{"theta_unwrapped_rad":null}"#), None);
+        assert_eq!(theta_field(b"{}"), None);
+    }
 }
