@@ -251,7 +251,7 @@ struct OpenLog {
 
 /// Creates (and locks) the log, feeding the live view if there is one: a bad path or a log
 /// another run holds is bad input.
-fn open_log(p: &Prepared) -> Result<Option<OpenLog>, CliError> {
+fn open_log(p: &Prepared, virtual_time: bool) -> Result<Option<OpenLog>, CliError> {
     let Some(path) = &p.log_path else {
         return Ok(None);
     };
@@ -268,6 +268,9 @@ fn open_log(p: &Prepared) -> Result<Option<OpenLog>, CliError> {
     options.servo = p.servo.is_some();
     options.attachments = source_attachments(&p.cfg);
     options.live = p.live.clone();
+    // Two zstd workers only where the log is the bottleneck (virtual time); a real-time
+    // log is small and its writer keeps up on its own thread.
+    options.compression_threads = if virtual_time { 2 } else { 0 };
     let (writer, sender) = LogWriter::create(path, options).map_err(|e| match e {
         LogError::Create { .. } | LogError::Locked { .. } => CliError::bad_input(e.to_string()),
         other => CliError::failure(other.to_string()),
@@ -293,7 +296,7 @@ pub fn run(a: RunArgs, verbosity: Verbosity) -> CliResult {
     precess::runtime::signals::ignore_signals()
         .map_err(|e| CliError::failure(format!("cannot set the signal dispositions: {e}")))?;
     let prepared = prepare(&a, verbosity)?;
-    let log = open_log(&prepared)?;
+    let log = open_log(&prepared, a.virtual_time)?;
     let Prepared {
         cfg,
         config_name,

@@ -122,10 +122,11 @@ fn run_once(cfg: &Config, log: Option<&Path>) -> Result<(f64, u64, u64), LogBenc
     );
     let writer = match log {
         Some(path) => {
-            let options = LogOptions::default().with_config(
+            let mut options = LogOptions::default().with_config(
                 cfg.to_toml_string().map_err(|e| run(&e))?,
                 cfg.to_json().map_err(|e| run(&e))?,
             );
+            options.compression_threads = 2;
             Some(LogWriter::create(path, options)?)
         }
         None => None,

@@ -22,9 +22,10 @@ pub struct LogOptions {
     /// zstd level of the chunks (default 1: the best ratio of the fast levels on these
     /// messages, `precess bench log`).
     pub zstd_level: i32,
-    /// zstd worker threads compressing each chunk (0: on the writer thread). The default,
-    /// 2, halves the writer's critical path on two cores (zstd is three quarters of its
-    /// work, `precess bench log`).
+    /// zstd worker threads compressing each chunk (0, the default: on the writer thread).
+    /// Virtual-time runs (`precess run --virtual-time`, sweep points) use 2, which halves the
+    /// writer's critical path on two cores (zstd is three quarters of its work, `precess
+    /// bench log`); a real-time log is small and needs no extra threads beside the tick.
     pub compression_threads: u32,
     /// Register the opt-in `/shell/scene` channel; scene records are ignored otherwise.
     pub scene: bool,
@@ -63,7 +64,7 @@ impl Default for LogOptions {
             flush_interval: Duration::from_secs(1),
             chunk_size: 1024 * 1024,
             zstd_level: 1,
-            compression_threads: 2,
+            compression_threads: 0,
             scene: false,
             servo: false,
             far_end: false,

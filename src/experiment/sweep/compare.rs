@@ -100,7 +100,7 @@ mod tests {
     fn theta_field_reads_the_double_serde_reads() {
         for x in [
             0.0,
-            -3.141592653589793,
+            -std::f64::consts::PI,
             2.5123595286972713,
             1e-300,
             -6.283185307179586e9,

@@ -29,7 +29,10 @@ pub(super) fn run_point(
     let mcap_rel = mcap_rel(&point.name);
     let mcap_path = dir.join(&mcap_rel);
     let backend = build_backend(cfg, hardware)?;
-    let options = LogOptions::default().with_config(cfg.to_toml_string()?, config_json.clone());
+    let mut options = LogOptions::default().with_config(cfg.to_toml_string()?, config_json.clone());
+    if clock == ClockKind::Virtual {
+        options.compression_threads = 2;
+    }
     let (writer, sender) = LogWriter::create(&mcap_path, options)?;
     let ticks = cfg.actuator()?.envelope.end_tick() + 1;
     let run_progress = progress.run(&point.name, ticks);
