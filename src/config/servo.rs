@@ -18,6 +18,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use toml::{Table, Value};
 
+use super::validate::{Checker, within};
 use super::{Config, ConfigError, Fidelity, Provenance};
 use crate::actuation::Shape;
 use crate::control::{FeedforwardKind, Reference, ServoError, ServoPlan, ServoSettings};
@@ -433,35 +434,104 @@ pub(super) fn load_trajectory(c: &mut Config) -> Result<(), ConfigError> {
     Ok(())
 }
 
-/// Containment checks of the second-stage tables (NaN fails every one).
-pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
-    let fail = |key: &str, value: String, reason: &str| ConfigError::Invalid {
-        file: c.provenance.file_of(key).to_owned(),
-        key: key.to_owned(),
-        value,
-        reason: reason.to_owned(),
-    };
-    let within = |x: f64, lo: f64, hi: f64| x.is_finite() && lo <= x && x <= hi;
-    let check = |ok: bool, key: &str, x: f64, reason: &str| {
-        if ok {
-            Ok(())
-        } else {
-            Err(fail(key, x.to_string(), reason))
+/// Containment checks of the second-stage tables (NaN fails every one), with the checker of
+/// the first-stage ones.
+impl Checker<'_> {
+    /// `[servo]`, `[sensor]` and `[plant]`, each if present.
+    pub(super) fn second_stage(&self) -> Result<(), ConfigError> {
+        let c = self.config;
+        if let Some(s) = &c.servo {
+            self.servo(s)?;
         }
-    };
-    if let Some(s) = &c.servo {
-        check(
+        if let Some(s) = &c.sensor {
+            self.sensor(s)?;
+        }
+        if let Some(p) = &c.plant {
+            self.plant(p)?;
+        }
+        Ok(())
+    }
+
+    /// `[servo]`: the target, the reference's own keys, then the feedback's bounds.
+    fn servo(&self, s: &ServoConfig) -> Result<(), ConfigError> {
+        self.check(
             within(s.phi_rad, -1e6, 1e6),
             "servo.phi_rad",
             s.phi_rad,
             "must be finite and within ±1e6 rad",
         )?;
+        self.reference(s)?;
+        if let Some(d) = s.duration_s {
+            self.check(
+                within(d, 0.0, 1e7) && d > 0.0,
+                "servo.duration_s",
+                d,
+                "must lie in (0, 1e7] s",
+            )?;
+        }
+        self.check(
+            within(s.feedback_timeout_ms, 1.0, 60_000.0),
+            "servo.feedback_timeout_ms",
+            s.feedback_timeout_ms,
+            "must lie in [1, 60000] ms",
+        )?;
+        self.check(
+            within(s.feedback_abort_ms, 1.0, 600_000.0)
+                && s.feedback_abort_ms > s.feedback_timeout_ms,
+            "servo.feedback_abort_ms",
+            s.feedback_abort_ms,
+            &format!(
+                "must lie in (servo.feedback_timeout_ms = {}, 600000] ms",
+                s.feedback_timeout_ms
+            ),
+        )?;
+        self.check(
+            within(s.integral_time_s, 1e-3, 100.0),
+            "servo.integral_time_s",
+            s.integral_time_s,
+            "must lie in [0.001, 100] s",
+        )?;
+        self.check(
+            within(s.max_correction_rad, 0.0, 1.5) && s.max_correction_rad > 0.0,
+            "servo.max_correction_rad",
+            s.max_correction_rad,
+            "must lie in (0, 1.5] rad",
+        )?;
+        self.check(
+            within(s.sensor_latency_ms, 0.0, 500.0),
+            "servo.sensor_latency_ms",
+            s.sensor_latency_ms,
+            "must lie in [0, 500] ms",
+        )?;
+        self.check(
+            within(s.outlier_gate_rad, 1e-4, 1.0),
+            "servo.outlier_gate_rad",
+            s.outlier_gate_rad,
+            "must lie in [0.0001, 1] rad",
+        )?;
+        self.check(
+            within(s.quasi_static_tolerance_rad, 1e-5, 0.5),
+            "servo.quasi_static_tolerance_rad",
+            s.quasi_static_tolerance_rad,
+            "must lie in [0.00001, 0.5] rad",
+        )?;
+        self.check(
+            within(s.band_margin_rad, 0.0, 0.5),
+            "servo.band_margin_rad",
+            s.band_margin_rad,
+            "must lie in [0, 0.5] rad",
+        )
+    }
+
+    /// `[servo] reference` and the keys only one reference uses: set only with their
+    /// reference, and present and in range with it.
+    fn reference(&self, s: &ServoConfig) -> Result<(), ConfigError> {
         let only = |present: bool, key: &str, kind: &str| {
             if present {
-                Err(fail(
+                Err(self.fail(
                     key,
-                    "(set)".to_owned(),
-                    &format!("is only used with reference = \"{kind}\""),
+                    "(set)",
+                    format!("is only used with reference = \"{kind}\""),
                 ))
             } else {
                 Ok(())
@@ -484,164 +554,110 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
             "trajectory",
         )?;
         match s.reference {
-            R::Hold => {}
-            R::Steps => {
-                if s.steps.is_empty() {
-                    return Err(fail(
-                        "servo.steps",
-                        "[]".to_owned(),
-                        "reference = \"steps\" needs at least one [t_s, phi_rad] pair",
-                    ));
-                }
-                for (i, [t, phi]) in s.steps.iter().copied().enumerate() {
-                    let key = format!("servo.steps[{i}]");
-                    check(
-                        within(t, 0.0, 1e7),
-                        &format!("{key}[0]"),
-                        t,
-                        "t_s must lie in [0, 1e7] s",
-                    )?;
-                    check(
-                        within(phi, -1e6, 1e6),
-                        &format!("{key}[1]"),
-                        phi,
-                        "phi_rad must be finite and within ±1e6 rad",
-                    )?;
-                    if i > 0 && (t <= s.steps[i - 1][0] || t.is_nan()) {
-                        return Err(fail(
-                            &format!("{key}[0]"),
-                            t.to_string(),
-                            "the step times must increase strictly",
-                        ));
-                    }
-                }
-            }
+            R::Hold => Ok(()),
+            R::Steps => self.steps(&s.steps),
             R::Rate => {
                 let r = s.rate_rad_per_s.unwrap_or(f64::NAN);
-                check(
+                self.check(
                     r.is_finite() && r != 0.0 && r.abs() <= 100.0,
                     "servo.rate_rad_per_s",
                     r,
                     "reference = \"rate\" needs a finite axis rate, not 0, |rate| ≤ 100 rad/s",
                 )?;
-                check(
+                self.check(
                     within(s.turns, 0.0, 1e6) && s.turns > 0.0,
                     "servo.turns",
                     s.turns,
                     "must lie in (0, 1e6]",
-                )?;
+                )
             }
-            R::Trajectory => {
-                if s.trajectory_csv.is_none() {
-                    return Err(fail(
-                        "servo.trajectory_csv",
-                        "(unset)".to_owned(),
-                        "reference = \"trajectory\" needs a CSV file `t_s,phi_rad`",
-                    ));
-                }
-            }
+            R::Trajectory if s.trajectory_csv.is_none() => Err(self.fail(
+                "servo.trajectory_csv",
+                "(unset)",
+                "reference = \"trajectory\" needs a CSV file `t_s,phi_rad`",
+            )),
+            R::Trajectory => Ok(()),
         }
-        if let Some(d) = s.duration_s {
-            check(
-                within(d, 0.0, 1e7) && d > 0.0,
-                "servo.duration_s",
-                d,
-                "must lie in (0, 1e7] s",
-            )?;
-        }
-        check(
-            within(s.feedback_timeout_ms, 1.0, 60_000.0),
-            "servo.feedback_timeout_ms",
-            s.feedback_timeout_ms,
-            "must lie in [1, 60000] ms",
-        )?;
-        check(
-            within(s.feedback_abort_ms, 1.0, 600_000.0)
-                && s.feedback_abort_ms > s.feedback_timeout_ms,
-            "servo.feedback_abort_ms",
-            s.feedback_abort_ms,
-            &format!(
-                "must lie in (servo.feedback_timeout_ms = {}, 600000] ms",
-                s.feedback_timeout_ms
-            ),
-        )?;
-        check(
-            within(s.integral_time_s, 1e-3, 100.0),
-            "servo.integral_time_s",
-            s.integral_time_s,
-            "must lie in [0.001, 100] s",
-        )?;
-        check(
-            within(s.max_correction_rad, 0.0, 1.5) && s.max_correction_rad > 0.0,
-            "servo.max_correction_rad",
-            s.max_correction_rad,
-            "must lie in (0, 1.5] rad",
-        )?;
-        check(
-            within(s.sensor_latency_ms, 0.0, 500.0),
-            "servo.sensor_latency_ms",
-            s.sensor_latency_ms,
-            "must lie in [0, 500] ms",
-        )?;
-        check(
-            within(s.outlier_gate_rad, 1e-4, 1.0),
-            "servo.outlier_gate_rad",
-            s.outlier_gate_rad,
-            "must lie in [0.0001, 1] rad",
-        )?;
-        check(
-            within(s.quasi_static_tolerance_rad, 1e-5, 0.5),
-            "servo.quasi_static_tolerance_rad",
-            s.quasi_static_tolerance_rad,
-            "must lie in [0.00001, 0.5] rad",
-        )?;
-        check(
-            within(s.band_margin_rad, 0.0, 0.5),
-            "servo.band_margin_rad",
-            s.band_margin_rad,
-            "must lie in [0, 0.5] rad",
-        )?;
     }
-    if let Some(s) = &c.sensor {
-        let loop_hz = c.tick_rate_hz();
+
+    /// `[servo] steps` with `reference = "steps"`: at least one, times strictly increasing.
+    fn steps(&self, steps: &[[f64; 2]]) -> Result<(), ConfigError> {
+        if steps.is_empty() {
+            return Err(self.fail(
+                "servo.steps",
+                "[]",
+                "reference = \"steps\" needs at least one [t_s, phi_rad] pair",
+            ));
+        }
+        for (i, [t, phi]) in steps.iter().copied().enumerate() {
+            let key = format!("servo.steps[{i}]");
+            self.check(
+                within(t, 0.0, 1e7),
+                &format!("{key}[0]"),
+                t,
+                "t_s must lie in [0, 1e7] s",
+            )?;
+            self.check(
+                within(phi, -1e6, 1e6),
+                &format!("{key}[1]"),
+                phi,
+                "phi_rad must be finite and within ±1e6 rad",
+            )?;
+            if i > 0 && (t <= steps[i - 1][0] || t.is_nan()) {
+                return Err(self.fail(
+                    &format!("{key}[0]"),
+                    t,
+                    "the step times must increase strictly",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// `[sensor]`.
+    fn sensor(&self, s: &SensorConfig) -> Result<(), ConfigError> {
+        let loop_hz = self.config.tick_rate_hz();
         if let Some(r) = s.rate_hz {
-            check(
+            self.check(
                 within(r, 0.0, loop_hz) && r > 0.0,
                 "sensor.rate_hz",
                 r,
                 &format!("must lie in (0, loop.rate_hz = {loop_hz}] Hz"),
             )?;
         }
-        check(
+        self.check(
             within(s.latency_ms, 0.0, 1000.0),
             "sensor.latency_ms",
             s.latency_ms,
             "must lie in [0, 1000] ms",
         )?;
-        check(
+        self.check(
             within(s.noise_rad, 0.0, 1.0),
             "sensor.noise_rad",
             s.noise_rad,
             "must lie in [0, 1] rad",
         )?;
-        check(
+        self.check(
             within(s.quantisation_rad, 0.0, 1.0),
             "sensor.quantisation_rad",
             s.quantisation_rad,
             "must lie in [0, 1] rad",
         )?;
         if let Some(t) = s.stop_after_s {
-            check(
+            self.check(
                 within(t, 0.0, 1e7),
                 "sensor.stop_after_s",
                 t,
                 "must lie in [0, 1e7] s",
             )?;
         }
+        Ok(())
     }
-    if let Some(p) = &c.plant {
+
+    /// `[plant]`: each override, if given.
+    fn plant(&self, p: &PlantConfig) -> Result<(), ConfigError> {
         if let Some(a) = p.alpha {
-            check(
+            self.check(
                 within(a, 0.0, 100.0) && a > 0.0,
                 "plant.alpha",
                 a,
@@ -649,7 +665,7 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
             )?;
         }
         if let Some(k) = p.plastic_curvature_per_m {
-            check(
+            self.check(
                 within(k, -1e6, 1e6),
                 "plant.plastic_curvature_per_m",
                 k,
@@ -657,7 +673,7 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
             )?;
         }
         if let Some(f) = p.chi_scale {
-            check(
+            self.check(
                 within(f, 0.0, 10.0) && f > 0.0,
                 "plant.chi_scale",
                 f,
@@ -665,13 +681,13 @@ pub(super) fn validate(c: &Config) -> Result<(), ConfigError> {
             )?;
         }
         if let Some(z) = p.damping_ratio {
-            check(
+            self.check(
                 within(z, 0.0, 100.0) && z > 0.0,
                 "plant.damping_ratio",
                 z,
                 "must lie in (0, 100]",
             )?;
         }
+        Ok(())
     }
-    Ok(())
 }
