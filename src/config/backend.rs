@@ -74,15 +74,26 @@ impl Default for BackendConfig {
     }
 }
 
-/// The CANopen settings shared by `[backend.can]` and `[backend.slcan]` (same key names).
+/// The CANopen settings shared by `[backend.can]` and `[backend.slcan]` (same key names,
+/// same defaults, same checks): the one definition of the keys `node_id`, `heartbeat_ms`
+/// and `bitrate`, which [`canopen_table!`] declares in both tables.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CanOpenSettings {
     /// Node id of the analog-output module, 1..=127.
     pub node_id: u8,
     /// Heartbeat producer time, ms, 1..=65535.
     pub heartbeat_ms: u32,
-    /// CAN bit rate, bit/s.
+    /// CAN bit rate, bit/s, one of [`CAN_BITRATES`].
     pub bitrate: u32,
+}
+
+impl CanOpenSettings {
+    /// The defaults of both tables: node 1, a 100 ms heartbeat, 500 kbit/s.
+    pub const DEFAULT: Self = Self {
+        node_id: 1,
+        heartbeat_ms: 100,
+        bitrate: 500_000,
+    };
 }
 
 /// CAN bit rates accepted (those of the Lawicel `S0`..`S8` set).
@@ -90,93 +101,105 @@ pub const CAN_BITRATES: [u32; 9] = [
     10_000, 20_000, 50_000, 100_000, 125_000, 250_000, 500_000, 800_000, 1_000_000,
 ];
 
-/// `[backend.can]`: SocketCAN.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CanConfig {
-    /// Interface name (default `can0`; `--port` overrides).
-    pub interface: String,
-    /// Node id, 1..=127 (default 1).
-    pub node_id: u8,
-    /// Heartbeat period, ms (default 100).
-    pub heartbeat_ms: u32,
-    /// Send SYNC frames (default false).
-    pub sync: bool,
-    /// Bit rate, bit/s (default 500 000; informational for SocketCAN).
-    pub bitrate: u32,
-    /// Map the module's TPDO2 to the outputs it applied and compare with what was sent
-    /// (default true; false for a module that cannot map 0x6411 into a TPDO).
-    #[serde(default = "default_true")]
-    pub readback: bool,
+/// Declares a table that carries the CANopen keys: the struct with its fields in the order
+/// written (the order of the keys when the config is written back), where `canopen node_id,`
+/// (likewise `heartbeat_ms`, `bitrate`) stands for that key of [`CanOpenSettings`] with its
+/// type and default; every other field is written `pub name: Type = default,`. Generates the
+/// `Default` from those defaults and `canopen()`. Plain fields rather than
+/// `#[serde(flatten)]`, which would lose `deny_unknown_fields`, the key named in a value's
+/// error, and the field list the unknown-key check reads.
+macro_rules! canopen_table {
+    ($(#[$meta:meta])* pub struct $name:ident { $($body:tt)* }) => {
+        canopen_table!(@field [$(#[$meta])* pub struct $name] [] [] $($body)*);
+    };
+    (@field $head:tt [$($fields:tt)*] [$($defaults:tt)*] canopen node_id, $($rest:tt)*) => {
+        canopen_table!(@field $head
+            [$($fields)* #[doc = "Node id, 1..=127 (default 1)."] pub node_id: u8,]
+            [$($defaults)* node_id: CanOpenSettings::DEFAULT.node_id,]
+            $($rest)*);
+    };
+    (@field $head:tt [$($fields:tt)*] [$($defaults:tt)*] canopen heartbeat_ms, $($rest:tt)*) => {
+        canopen_table!(@field $head
+            [$($fields)* #[doc = "Heartbeat period, ms, 1..=65535 (default 100)."]
+             pub heartbeat_ms: u32,]
+            [$($defaults)* heartbeat_ms: CanOpenSettings::DEFAULT.heartbeat_ms,]
+            $($rest)*);
+    };
+    (@field $head:tt [$($fields:tt)*] [$($defaults:tt)*] canopen bitrate, $($rest:tt)*) => {
+        canopen_table!(@field $head
+            [$($fields)* #[doc = "CAN bit rate, bit/s, one of [`CAN_BITRATES`] (default \
+                                  500 000; informational for SocketCAN)."]
+             pub bitrate: u32,]
+            [$($defaults)* bitrate: CanOpenSettings::DEFAULT.bitrate,]
+            $($rest)*);
+    };
+    (@field $head:tt [$($fields:tt)*] [$($defaults:tt)*]
+        $(#[$attr:meta])* pub $field:ident: $ty:ty = $default:expr, $($rest:tt)*) => {
+        canopen_table!(@field $head
+            [$($fields)* $(#[$attr])* pub $field: $ty,]
+            [$($defaults)* $field: $default,]
+            $($rest)*);
+    };
+    (@field [$(#[$meta:meta])* pub struct $name:ident] [$($fields:tt)*] [$($defaults:tt)*]) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        pub struct $name {
+            $($fields)*
+        }
+
+        impl Default for $name {
+            fn default() -> Self {
+                Self { $($defaults)* }
+            }
+        }
+
+        impl $name {
+            /// The shared CANopen settings.
+            pub fn canopen(&self) -> CanOpenSettings {
+                CanOpenSettings {
+                    node_id: self.node_id,
+                    heartbeat_ms: self.heartbeat_ms,
+                    bitrate: self.bitrate,
+                }
+            }
+        }
+    };
 }
 
-impl Default for CanConfig {
-    fn default() -> Self {
-        Self {
-            interface: "can0".to_owned(),
-            node_id: 1,
-            heartbeat_ms: 100,
-            sync: false,
-            bitrate: 500_000,
-            readback: true,
-        }
+canopen_table! {
+    /// `[backend.can]`: SocketCAN.
+    pub struct CanConfig {
+        /// Interface name (default `can0`; `--port` overrides).
+        pub interface: String = "can0".to_owned(),
+        canopen node_id,
+        canopen heartbeat_ms,
+        /// Send SYNC frames (default false).
+        pub sync: bool = false,
+        canopen bitrate,
+        /// Map the module's TPDO2 to the outputs it applied and compare with what was sent
+        /// (default true; false for a module that cannot map 0x6411 into a TPDO).
+        #[serde(default = "default_true")]
+        pub readback: bool = true,
     }
 }
 
-impl CanConfig {
-    /// The shared CANopen settings.
-    pub fn canopen(&self) -> CanOpenSettings {
-        CanOpenSettings {
-            node_id: self.node_id,
-            heartbeat_ms: self.heartbeat_ms,
-            bitrate: self.bitrate,
-        }
-    }
-}
-
-/// `[backend.slcan]`: serial-line CAN adapter.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SlcanConfig {
-    /// Serial device; `None` means it must come from `--port`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub port: Option<String>,
-    /// Serial baud rate (default 115 200).
-    pub baud: u32,
-    /// CAN bit rate, bit/s (default 500 000).
-    pub bitrate: u32,
-    /// Node id, 1..=127 (default 1).
-    pub node_id: u8,
-    /// Heartbeat period, ms (default 100).
-    pub heartbeat_ms: u32,
-    /// Map the module's TPDO2 to the outputs it applied and compare with what was sent
-    /// (default true; false for a module that cannot map 0x6411 into a TPDO: then a frame
-    /// corrupted on the serial line goes unnoticed, docs/safety.md).
-    #[serde(default = "default_true")]
-    pub readback: bool,
-}
-
-impl Default for SlcanConfig {
-    fn default() -> Self {
-        Self {
-            port: None,
-            baud: 115_200,
-            bitrate: 500_000,
-            node_id: 1,
-            heartbeat_ms: 100,
-            readback: true,
-        }
-    }
-}
-
-impl SlcanConfig {
-    /// The shared CANopen settings.
-    pub fn canopen(&self) -> CanOpenSettings {
-        CanOpenSettings {
-            node_id: self.node_id,
-            heartbeat_ms: self.heartbeat_ms,
-            bitrate: self.bitrate,
-        }
+canopen_table! {
+    /// `[backend.slcan]`: serial-line CAN adapter.
+    pub struct SlcanConfig {
+        /// Serial device; `None` means it must come from `--port`.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        pub port: Option<String> = None,
+        /// Serial baud rate (default 115 200).
+        pub baud: u32 = 115_200,
+        canopen bitrate,
+        canopen node_id,
+        canopen heartbeat_ms,
+        /// Map the module's TPDO2 to the outputs it applied and compare with what was sent
+        /// (default true; false for a module that cannot map 0x6411 into a TPDO: then a frame
+        /// corrupted on the serial line goes unnoticed, docs/safety.md).
+        #[serde(default = "default_true")]
+        pub readback: bool = true,
     }
 }
 
@@ -254,5 +277,41 @@ impl crate::config::Config {
             self.limits.max_v.min(crate::actuation::HARD_MAX_V),
         );
         Some(calibration_from(c).and_then(|cal| cal.with_window(lo, hi)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The tables declared by `canopen_table!` keep the keys, their order (as the config is
+    /// written back into a log) and the defaults of the structs written out by hand.
+    #[test]
+    fn canopen_tables_keep_their_keys_order_and_defaults() {
+        assert_eq!(
+            toml::to_string(&CanConfig::default()).unwrap(),
+            "interface = \"can0\"\nnode_id = 1\nheartbeat_ms = 100\nsync = false\n\
+             bitrate = 500000\nreadback = true\n"
+        );
+        assert_eq!(
+            toml::to_string(&SlcanConfig::default()).unwrap(),
+            "baud = 115200\nbitrate = 500000\nnode_id = 1\nheartbeat_ms = 100\nreadback = true\n"
+        );
+        assert_eq!(
+            crate::config::source::fields_of::<SlcanConfig>(),
+            [
+                "port",
+                "baud",
+                "bitrate",
+                "node_id",
+                "heartbeat_ms",
+                "readback"
+            ]
+        );
+        assert_eq!(
+            SlcanConfig::default().canopen(),
+            CanConfig::default().canopen()
+        );
+        assert_eq!(CanConfig::default().canopen(), CanOpenSettings::DEFAULT);
     }
 }

@@ -1,7 +1,7 @@
 //! The backend a config selects, as a [`BackendPlan`]: every device setting checked, nothing
 //! opened (`[backend]`, `[backend.<kind>]`, the calibration, `[plant]`, `[sensor]`).
 
-use super::Config;
+use super::{CanOpenSettings, Config};
 use crate::backend::link::can::{CanOpenParams, CanSettings};
 use crate::backend::link::pacing::Pacing;
 use crate::backend::link::serial::SerialSettings;
@@ -31,15 +31,34 @@ impl Config {
                 })?
                 .map_err(|e| bad(format!("backend.calibration: {e}")))
         };
-        let heartbeat = |key: &str, ms: u32| {
-            u16::try_from(ms)
+        let pacing = Pacing::new(cfg.limits.slew_v_per_s, cfg.tick_rate_hz());
+        // The CANopen parameters of `[backend.can]` or `[backend.slcan]` (`table`).
+        let canopen = |table: &str,
+                       co: CanOpenSettings,
+                       sync: bool,
+                       readback: bool|
+         -> Result<CanOpenParams, FactoryError> {
+            let node = NodeId::new(co.node_id)
+                .map_err(|e| bad(format!("{table}.node_id = {}: {e}", co.node_id)))?;
+            let heartbeat_ms = u16::try_from(co.heartbeat_ms)
                 .ok()
                 .filter(|m| *m > 0)
-                .ok_or_else(|| bad(format!("{key} = {ms}: must lie in [1, 65535] ms")))
+                .ok_or_else(|| {
+                    bad(format!(
+                        "{table}.heartbeat_ms = {}: must lie in [1, 65535] ms",
+                        co.heartbeat_ms
+                    ))
+                })?;
+            Ok(CanOpenParams {
+                node,
+                heartbeat_ms,
+                sync,
+                readback,
+                calibration: calibration()?,
+                armed: opts.arm,
+                pacing,
+            })
         };
-        let node =
-            |key: &str, id: u8| NodeId::new(id).map_err(|e| bad(format!("{key} = {id}: {e}")));
-        let pacing = Pacing::new(cfg.limits.slew_v_per_s, cfg.tick_rate_hz());
         Ok(match b.kind {
             BackendKind::Sim => BackendPlan::Sim {
                 shell: cfg.plant_shell_params().map_err(|e| bad(e.to_string()))?,
@@ -79,30 +98,15 @@ impl Config {
                     port,
                     baud: s.baud,
                     bitrate: s.bitrate,
-                    params: CanOpenParams {
-                        node: node("backend.slcan.node_id", s.node_id)?,
-                        heartbeat_ms: heartbeat("backend.slcan.heartbeat_ms", s.heartbeat_ms)?,
-                        sync: false,
-                        readback: s.readback,
-                        calibration: calibration()?,
-                        armed: opts.arm,
-                        pacing,
-                    },
+                    params: canopen("backend.slcan", s.canopen(), false, s.readback)?,
                 })
             }
             BackendKind::Can => {
                 let s = b.can.clone().unwrap_or_default();
+                let params = canopen("backend.can", s.canopen(), s.sync, s.readback)?;
                 BackendPlan::Can(CanSettings {
                     interface: opts.port.clone().unwrap_or(s.interface),
-                    params: CanOpenParams {
-                        node: node("backend.can.node_id", s.node_id)?,
-                        heartbeat_ms: heartbeat("backend.can.heartbeat_ms", s.heartbeat_ms)?,
-                        sync: s.sync,
-                        readback: s.readback,
-                        calibration: calibration()?,
-                        armed: opts.arm,
-                        pacing,
-                    },
+                    params,
                 })
             }
         })

@@ -168,6 +168,15 @@ const CASES: &[(&str, &str)] = &[
          \"yes\", expected a boolean",
     ),
     (
+        "can_unknown_key.toml",
+        "tests/fixtures/config/can_unknown_key.toml: unknown key `node` in [backend.can]",
+    ),
+    (
+        "can_bad_heartbeat.toml",
+        "tests/fixtures/config/can_bad_heartbeat.toml: backend.can.heartbeat_ms: invalid type: \
+         string \"fast\", expected u32",
+    ),
+    (
         "hardware_no_calibration.toml",
         "tests/fixtures/config/hardware_no_calibration.toml: backend.kind = \"can\": a hardware \
          backend needs [backend.calibration] (gain and offset from the amplifier's manual, DAC \
