@@ -309,54 +309,25 @@ pub fn run(a: RunArgs, verbosity: Verbosity) -> CliResult {
         .as_ref()
         .map_or_else(|| "none".to_owned(), |l| l.path.display().to_string());
     tracing::info!(config = %config_name, log = %log_name, virtual_time = a.virtual_time, "run starting");
-    let stop = StopSignal::new();
-    let progress = Progress::new();
-    let emergency: Arc<Mutex<Option<EmergencyStop>>> = Arc::default();
-    let watchdog_armed = Arc::new(AtomicBool::new(true));
-    let watchdog = Watchdog {
-        progress: progress.clone(),
-        timeout: Watchdog::timeout_for_rate(cfg.r#loop.rate_hz),
-        armed: watchdog_armed.clone(),
-        on_hang: emergency_action(
-            emergency.clone(),
-            sender.clone(),
-            progress.clone(),
-            (a.virtual_time, cfg.r#loop.rate_hz),
-        ),
-    };
-    precess::runtime::signals::watch_with_watchdog(
-        stop.clone(),
-        "signal received: ramping down to 0 V (again: 0 V at once)",
-        "second signal: 0 V now",
-        watchdog,
-    )
-    .map_err(|e| CliError::failure(format!("cannot install the signal handlers: {e}")))?;
+    let control = watch_signals(&a, &cfg, sender.clone())?;
 
     let backend = match backend.open() {
         Ok(b) => b,
         Err(e) => {
-            let message = format!("{e}; nothing was written beyond the start-up");
-            tracing::error!("{message}");
-            if let Some(l) = log {
-                drop(sender);
-                if let Err(le) = l.writer.finish() {
-                    eprintln!("precess: log {}: {le}", l.path.display());
-                }
-            }
-            if let Some(server) = &live {
-                server.stop();
-            }
-            return Err(match e {
-                FactoryError::BadInput(m) => CliError::bad_input(format!("{config_name}: {m}")),
-                _ => CliError::failure(message),
-            });
+            return Err(backend_not_opened(
+                e,
+                &config_name,
+                log,
+                sender,
+                live.as_ref(),
+            ));
         }
     };
 
     #[cfg(debug_assertions)]
     let backend = super::test_hooks::wrap(backend);
     let mut backend = backend;
-    if let Ok(mut slot) = emergency.lock() {
+    if let Ok(mut slot) = control.emergency.lock() {
         *slot = backend.emergency_stop();
     }
     let rate_hz = cfg.r#loop.rate_hz;
@@ -364,7 +335,7 @@ pub fn run(a: RunArgs, verbosity: Verbosity) -> CliResult {
     let bar = if verbosity.is_quiet() || a.json {
         indicatif::ProgressBar::hidden()
     } else {
-        progress::run_bar(progress.clone(), total_ticks, f64::from(rate_hz))
+        progress::run_bar(control.progress.clone(), total_ticks, f64::from(rate_hz))
     };
 
     let settings = LoopSettings::from_config(
@@ -376,51 +347,22 @@ pub fn run(a: RunArgs, verbosity: Verbosity) -> CliResult {
         },
     );
     let started = std::time::Instant::now();
-    let (mut virtual_clock, mut real_clock);
-    let realtime;
-    let clock: &mut dyn Clock = if a.virtual_time {
-        virtual_clock = VirtualClock::new();
-        realtime = "none: virtual time".to_owned();
-        &mut virtual_clock
-    } else {
-        real_clock = MonotonicClock::new().map_err(|e| CliError::failure(e.to_string()))?;
-        let opts = if a.no_realtime {
-            RealtimeOptions::none()
-        } else {
-            RealtimeOptions::best_effort()
-        };
-        let rt = precess::runtime::apply(&opts);
-        realtime = rt.to_string();
-        let now = real_clock.now_ns();
-        if let Some(s) = &sender {
-            s.send(Record::event(
-                real_clock.to_unix_epoch_ns(now),
-                0.0,
-                EventKind::Realtime,
-                EventDetail::Text(rt.to_string()),
-            ));
-        }
-        &mut real_clock
-    };
+    let (mut clock, realtime) = RunClock::start(&a, sender.as_ref())?;
     if let Some(l) = &log {
-        let facts = RunFacts {
-            validated_toml: &l.validated_toml,
-            config_name: &config_name,
-            config: &cfg,
-            arm: a.arm,
-            virtual_time: a.virtual_time,
-            realtime,
-            live_url: live.as_ref().map(LiveServer::url),
-        };
-        // Does not wait (the backend is running). It fails only if the log already failed,
-        // which the loop sees and stops on.
-        if let Err(e) = l
-            .writer
-            .write_metadata(RUN_METADATA_NAME, run_metadata(&facts))
-        {
-            tracing::error!("log {}: the run metadata record: {e}", l.path.display());
-        }
+        write_run_metadata(
+            l,
+            &RunFacts {
+                validated_toml: &l.validated_toml,
+                config_name: &config_name,
+                config: &cfg,
+                arm: a.arm,
+                virtual_time: a.virtual_time,
+                realtime,
+                live_url: live.as_ref().map(LiveServer::url),
+            },
+        );
     }
+    let clock = clock.as_dyn();
     let result = match servo.as_mut() {
         Some(s) => run_servo_loop(
             clock,
@@ -429,8 +371,8 @@ pub fn run(a: RunArgs, verbosity: Verbosity) -> CliResult {
             s,
             sender.as_ref(),
             &settings,
-            &stop,
-            &progress,
+            &control.stop,
+            &control.progress,
         ),
         None => run_loop(
             clock,
@@ -438,57 +380,218 @@ pub fn run(a: RunArgs, verbosity: Verbosity) -> CliResult {
             &mut actuator,
             sender.as_ref(),
             &settings,
-            &stop,
-            &progress,
+            &control.stop,
+            &control.progress,
         ),
     };
-    watchdog_armed.store(false, Ordering::Release);
+    control.watchdog_armed.store(false, Ordering::Release);
     if !a.virtual_time {
         precess::runtime::release_cpu_dma_latency();
     }
     bar.finish_and_clear();
     drop(backend);
     let report = result.map_err(|e| CliError::failure(e.to_string()))?;
-    let log_path = log.as_ref().map(|l| l.path.clone());
-    let (log_name, stats, log_error) = match log {
-        None => ("none (--no-log)".to_owned(), LogStats::default(), None),
+    let end = teardown(log, sender, live.as_ref());
+    let log_name = end
+        .path
+        .as_ref()
+        .map_or_else(|| "none (--no-log)".to_owned(), |p| p.display().to_string());
+    if a.json {
+        print_json(&report, &end, started.elapsed());
+    } else if !verbosity.is_quiet() {
+        print_report(&report, &log_name, &end.stats, started.elapsed());
+        print_live_stats(&end.stats, cfg.live.hz);
+    }
+    exit_status(&report, &cfg, &log_name, end.error)
+}
+
+/// A backend that did not open: the log finished and the live view stopped, the error as
+/// the exit (2 for bad input, else 1).
+fn backend_not_opened(
+    e: FactoryError,
+    config_name: &str,
+    log: Option<OpenLog>,
+    sender: Option<LogSender>,
+    live: Option<&LiveServer>,
+) -> CliError {
+    let message = format!("{e}; nothing was written beyond the start-up");
+    tracing::error!("{message}");
+    let end = teardown(log, sender, live);
+    if let (Some(path), Some(le)) = (&end.path, &end.error) {
+        eprintln!("precess: log {}: {le}", path.display());
+    }
+    match e {
+        FactoryError::BadInput(m) => CliError::bad_input(format!("{config_name}: {m}")),
+        _ => CliError::failure(message),
+    }
+}
+
+/// `--json`: the run's summary on stdout.
+fn print_json(report: &LoopReport, end: &LogEnd, wall: Duration) {
+    let log = end.path.as_deref().map(|p| super::run_json::LogOutcome {
+        path: p,
+        stats: &end.stats,
+        error: end.error.as_ref(),
+    });
+    println!("{}", super::run_json::summary_json(report, log, wall));
+}
+
+/// The live view's statistics on stderr, if it ran.
+fn print_live_stats(stats: &LogStats, hz: f64) {
+    if let Some(l) = &stats.live {
+        eprintln!(
+            "live view: {} client(s), {} messages sent, {} held back by the {hz} Hz \
+             decimation, {} outbox-full notice(s)",
+            l.clients, l.published, l.decimated, l.overflow_notices
+        );
+    }
+}
+
+/// What stops the loop from outside and what the watchdog needs: the stop signal, the loop's
+/// progress, the backend's emergency stop (filled in once the backend is open) and whether
+/// the watchdog is still armed.
+struct RunControl {
+    stop: StopSignal,
+    progress: Progress,
+    emergency: Arc<Mutex<Option<EmergencyStop>>>,
+    watchdog_armed: Arc<AtomicBool>,
+}
+
+/// Installs the signal handlers (first signal: ramp down; second: 0 V now) and the watchdog
+/// for a loop stuck after a signal.
+fn watch_signals(
+    a: &RunArgs,
+    cfg: &Config,
+    sender: Option<LogSender>,
+) -> Result<RunControl, CliError> {
+    let control = RunControl {
+        stop: StopSignal::new(),
+        progress: Progress::new(),
+        emergency: Arc::default(),
+        watchdog_armed: Arc::new(AtomicBool::new(true)),
+    };
+    let watchdog = Watchdog {
+        progress: control.progress.clone(),
+        timeout: Watchdog::timeout_for_rate(cfg.r#loop.rate_hz),
+        armed: control.watchdog_armed.clone(),
+        on_hang: emergency_action(
+            control.emergency.clone(),
+            sender,
+            control.progress.clone(),
+            (a.virtual_time, cfg.r#loop.rate_hz),
+        ),
+    };
+    precess::runtime::signals::watch_with_watchdog(
+        control.stop.clone(),
+        "signal received: ramping down to 0 V (again: 0 V at once)",
+        "second signal: 0 V now",
+        watchdog,
+    )
+    .map_err(|e| CliError::failure(format!("cannot install the signal handlers: {e}")))?;
+    Ok(control)
+}
+
+/// The run's clock: virtual (`--virtual-time`) or the monotonic clock after the real-time
+/// set-up.
+enum RunClock {
+    Virtual(VirtualClock),
+    Real(MonotonicClock),
+}
+
+impl RunClock {
+    /// The clock, and the real-time set-up as the `run` record states it. In real time the
+    /// set-up is applied (unless `--no-realtime`) and reported as a `realtime` event.
+    fn start(a: &RunArgs, sender: Option<&LogSender>) -> Result<(Self, String), CliError> {
+        if a.virtual_time {
+            return Ok((
+                Self::Virtual(VirtualClock::new()),
+                "none: virtual time".to_owned(),
+            ));
+        }
+        let mut clock = MonotonicClock::new().map_err(|e| CliError::failure(e.to_string()))?;
+        let opts = if a.no_realtime {
+            RealtimeOptions::none()
+        } else {
+            RealtimeOptions::best_effort()
+        };
+        let rt = precess::runtime::apply(&opts);
+        let now = clock.now_ns();
+        if let Some(s) = sender {
+            s.send(Record::event(
+                clock.to_unix_epoch_ns(now),
+                0.0,
+                EventKind::Realtime,
+                EventDetail::Text(rt.to_string()),
+            ));
+        }
+        Ok((Self::Real(clock), rt.to_string()))
+    }
+
+    fn as_dyn(&mut self) -> &mut dyn Clock {
+        match self {
+            Self::Virtual(c) => c,
+            Self::Real(c) => c,
+        }
+    }
+}
+
+/// Writes the `run` metadata record. Does not wait (the backend is running). It fails only
+/// if the log already failed, which the loop sees and stops on.
+fn write_run_metadata(l: &OpenLog, facts: &RunFacts<'_>) {
+    if let Err(e) = l
+        .writer
+        .write_metadata(RUN_METADATA_NAME, run_metadata(facts))
+    {
+        tracing::error!("log {}: the run metadata record: {e}", l.path.display());
+    }
+}
+
+/// How the run's log ended.
+struct LogEnd {
+    /// The log file (`None` with `--no-log`).
+    path: Option<PathBuf>,
+    /// Its statistics (default if there is no log or finishing it failed).
+    stats: LogStats,
+    /// The error that finished the log, if any.
+    error: Option<LogError>,
+}
+
+/// The end of a run, after the loop or after a backend that did not open: the log finished
+/// (the run's own sender dropped first), then the live view stopped.
+fn teardown(log: Option<OpenLog>, sender: Option<LogSender>, live: Option<&LiveServer>) -> LogEnd {
+    drop(sender);
+    let end = match log {
+        None => LogEnd {
+            path: None,
+            stats: LogStats::default(),
+            error: None,
+        },
         Some(l) => {
-            let name = l.path.display().to_string();
-            match l.writer.finish() {
-                Ok(stats) => (name, stats, None),
-                Err(e) => (name, LogStats::default(), Some(e)),
+            let (stats, error) = match l.writer.finish() {
+                Ok(stats) => (stats, None),
+                Err(e) => (LogStats::default(), Some(e)),
+            };
+            LogEnd {
+                path: Some(l.path),
+                stats,
+                error,
             }
         }
     };
-    if let Some(server) = &live {
+    if let Some(server) = live {
         server.stop();
     }
-    if a.json {
-        let log = log_path.as_deref().map(|p| super::run_json::LogOutcome {
-            path: p,
-            stats: &stats,
-            error: log_error.as_ref(),
-        });
-        println!(
-            "{}",
-            super::run_json::summary_json(&report, log, started.elapsed())
-        );
-    } else if !verbosity.is_quiet() {
-        print_report(
-            &report,
-            &log_name,
-            stats.records_written,
-            stats.records_dropped,
-            started.elapsed(),
-        );
-        if let Some(l) = stats.live {
-            eprintln!(
-                "live view: {} client(s), {} messages sent, {} held back by the {} Hz \
-                 decimation, {} outbox-full notice(s)",
-                l.clients, l.published, l.decimated, cfg.live.hz, l.overflow_notices
-            );
-        }
-    }
+    end
+}
+
+/// The exit of a run whose loop returned a report: exit 1 for a lost feedback, a backend
+/// fault or a failed log, naming it.
+fn exit_status(
+    report: &LoopReport,
+    cfg: &Config,
+    log_name: &str,
+    log_error: Option<LogError>,
+) -> CliResult {
     if let LoopExit::FeedbackLost { silent_ms } = &report.exit {
         return Err(CliError::failure(format!(
             "servo: no feedback sample for {silent_ms:.0} ms (servo.feedback_abort_ms): soft stop \
@@ -576,7 +679,7 @@ fn emergency_action(
     })
 }
 
-fn print_report(r: &LoopReport, log: &str, written: u64, dropped: u64, wall: Duration) {
+fn print_report(r: &LoopReport, log: &str, stats: &LogStats, wall: Duration) {
     let how = match &r.exit {
         _ if r.log_failed => "STOPPED (the log failed)".to_owned(),
         LoopExit::Completed => "completed".to_owned(),
@@ -604,8 +707,8 @@ fn print_report(r: &LoopReport, log: &str, written: u64, dropped: u64, wall: Dur
         r.clamped_ticks,
         r.last_out_v,
         log,
-        written,
-        dropped
+        stats.records_written,
+        stats.records_dropped
     );
     if let Some(s) = &r.servo {
         eprintln!(
