@@ -16,6 +16,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::svg::{draw_legend, line_key};
 use super::sweep::{RunResult, SweepError, rate_text};
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
@@ -69,7 +70,8 @@ fn with_root(
     root.present().map_err(plot_err(path))
 }
 
-fn s<E: std::fmt::Display>(e: E) -> String {
+/// A plotters error as the text of a [`SweepError::Plot`].
+fn error_text<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
 
@@ -86,13 +88,13 @@ pub fn theta_vs_phase(path: &Path, runs: &[&RunResult], title: &str) -> Result<(
             .x_label_area_size(45)
             .y_label_area_size(60)
             .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(s)?;
+            .map_err(error_text)?;
         chart
             .configure_mesh()
             .x_desc("actuation phase t (rad)")
             .y_desc("θ unwrapped (rad)")
             .draw()
-            .map_err(s)?;
+            .map_err(error_text)?;
         for (i, r) in runs.iter().enumerate() {
             let c = color(i);
             let pts: Vec<(f64, f64)> = r
@@ -105,7 +107,7 @@ pub fn theta_vs_phase(path: &Path, runs: &[&RunResult], title: &str) -> Result<(
                 .collect();
             chart
                 .draw_series(LineSeries::new(pts, c.stroke_width(2)))
-                .map_err(s)?
+                .map_err(error_text)?
                 .label(format!(
                     "{} {:.0} V {}: rotation {:+.3} rad, {} snap(s)",
                     rate_text(r.rate_rad_per_s),
@@ -114,9 +116,7 @@ pub fn theta_vs_phase(path: &Path, runs: &[&RunResult], title: &str) -> Result<(
                     r.total_rotation_rad,
                     r.snaps
                 ))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
+                .legend(line_key(c.stroke_width(2)));
             // Snap-throughs: a cross at the fold, on θ just after it.
             let marks: Vec<(f64, f64)> = r
                 .snap_events
@@ -132,26 +132,19 @@ pub fn theta_vs_phase(path: &Path, runs: &[&RunResult], title: &str) -> Result<(
                         .into_iter()
                         .map(|p| Cross::new(p, 7, BLACK.stroke_width(2))),
                 )
-                .map_err(s)?;
+                .map_err(error_text)?;
         }
         for (x, label) in [(0.0, "t = 0"), (TAU, "t = 2π")] {
             if x0 <= x && x <= x1 {
                 chart
                     .draw_series(LineSeries::new(vec![(x, y0), (x, y1)], GREY))
-                    .map_err(s)?;
+                    .map_err(error_text)?;
                 chart
                     .draw_series(std::iter::once(Text::new(label, (x, y1), (FONT, 13))))
-                    .map_err(s)?;
+                    .map_err(error_text)?;
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 13))
-            .draw()
-            .map_err(s)
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 0.85, 13).map_err(error_text)
     })
 }
 
@@ -174,13 +167,13 @@ pub fn voltages(path: &Path, run: &RunResult) -> Result<(), SweepError> {
             .x_label_area_size(45)
             .y_label_area_size(60)
             .build_cartesian_2d(x0..x1, -50.0..(run.amplitude_v * 1.08).max(100.0))
-            .map_err(s)?;
+            .map_err(error_text)?;
         chart
             .configure_mesh()
             .x_desc("actuation phase t (rad)")
             .y_desc("output voltage (V)")
             .draw()
-            .map_err(s)?;
+            .map_err(error_text)?;
         for ch in 0..3 {
             let c = color(ch);
             let pts: Vec<(f64, f64)> = t
@@ -191,19 +184,11 @@ pub fn voltages(path: &Path, run: &RunResult) -> Result<(), SweepError> {
                 .collect();
             chart
                 .draw_series(LineSeries::new(pts, c.stroke_width(2)))
-                .map_err(s)?
+                .map_err(error_text)?
                 .label(format!("V{}", ch + 1))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
+                .legend(line_key(c.stroke_width(2)));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 13))
-            .draw()
-            .map_err(s)
+        draw_legend(&mut chart, SeriesLabelPosition::MiddleRight, 0.85, 13).map_err(error_text)
     })
 }
 
@@ -229,7 +214,7 @@ pub fn curvature_loci(path: &Path, runs: &[&RunResult]) -> Result<(), SweepError
             .caption("k̄(t) (inner) and k(t) on the cone det k = 0", (FONT, 17))
             .margin(10)
             .build_cartesian_3d(0.0..kmax, -0.5 * kmax..0.5 * kmax, 0.0..kmax)
-            .map_err(s)?;
+            .map_err(error_text)?;
         chart.with_projection(|mut p| {
             p.pitch = 0.35;
             p.yaw = 0.75;
@@ -242,7 +227,7 @@ pub fn curvature_loci(path: &Path, runs: &[&RunResult]) -> Result<(), SweepError
             .max_light_lines(3)
             .label_style((FONT, 11))
             .draw()
-            .map_err(s)?;
+            .map_err(error_text)?;
         // Cone: rulings k (cos²φ, sin²φ, sinφ cosφ) and circles at two radii.
         for i in 0..12 {
             let phi = PI * i as f64 / 12.0;
@@ -254,7 +239,7 @@ pub fn curvature_loci(path: &Path, runs: &[&RunResult]) -> Result<(), SweepError
                 .collect();
             chart
                 .draw_series(LineSeries::new(pts, GREY.mix(0.6)))
-                .map_err(s)?;
+                .map_err(error_text)?;
         }
         for r in [0.5 * kmax, kmax] {
             let pts: Vec<_> = (0..=96)
@@ -266,18 +251,18 @@ pub fn curvature_loci(path: &Path, runs: &[&RunResult]) -> Result<(), SweepError
                 .collect();
             chart
                 .draw_series(LineSeries::new(pts, GREY.mix(0.6)))
-                .map_err(s)?;
+                .map_err(error_text)?;
         }
         for (i, r) in runs.iter().enumerate() {
             let c = color(i);
             let k: Vec<_> = finite_points(&r.trace.k_voigt, xyz);
             chart
                 .draw_series(LineSeries::new(k, c.stroke_width(2)))
-                .map_err(s)?;
+                .map_err(error_text)?;
             let kb: Vec<_> = finite_points(&r.trace.kbar_voigt, xyz);
             chart
                 .draw_series(LineSeries::new(kb, BLACK.stroke_width(1)))
-                .map_err(s)?;
+                .map_err(error_text)?;
         }
         for (label, p) in [
             ("k11", (kmax, 0.0, 0.0)),
@@ -286,7 +271,7 @@ pub fn curvature_loci(path: &Path, runs: &[&RunResult]) -> Result<(), SweepError
         ] {
             chart
                 .draw_series(std::iter::once(Text::new(label, p, (FONT, 14))))
-                .map_err(s)?;
+                .map_err(error_text)?;
         }
 
         // View along (1, 1, 0): deviatoric coordinates ((k11 − k22)/2, k12).
@@ -298,40 +283,30 @@ pub fn curvature_loci(path: &Path, runs: &[&RunResult]) -> Result<(), SweepError
             .x_label_area_size(40)
             .y_label_area_size(50)
             .build_cartesian_2d(-half..half, -half..half)
-            .map_err(s)?;
+            .map_err(error_text)?;
         chart
             .configure_mesh()
             .x_desc("(k11 − k22)/2 (1/m)")
             .y_desc("k12 (1/m)")
             .draw()
-            .map_err(s)?;
+            .map_err(error_text)?;
         for (i, r) in runs.iter().enumerate() {
             let c = color(i);
             let k: Vec<_> = finite_points(&r.trace.k_voigt, dev);
             chart
                 .draw_series(LineSeries::new(k, c.stroke_width(2)))
-                .map_err(s)?
+                .map_err(error_text)?
                 .label(format!("k(t), {}", rate_text(r.rate_rad_per_s)))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
+                .legend(line_key(c.stroke_width(2)));
             let kb: Vec<_> = finite_points(&r.trace.kbar_voigt, dev);
             let series = chart
                 .draw_series(LineSeries::new(kb, BLACK.stroke_width(1)))
-                .map_err(s)?;
+                .map_err(error_text)?;
             if i == 0 {
-                series
-                    .label("k̄(t) (inelastic)")
-                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+                series.label("k̄(t) (inelastic)").legend(line_key(BLACK));
             }
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 12))
-            .draw()
-            .map_err(s)
+        draw_legend(&mut chart, SeriesLabelPosition::MiddleRight, 0.85, 12).map_err(error_text)
     })
 }
 
@@ -366,28 +341,28 @@ pub fn rotation_vs_amplitude(
             .x_label_area_size(45)
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..1550.0, -0.05..1.25)
-            .map_err(s)?;
+            .map_err(error_text)?;
         chart
             .configure_mesh()
             .x_desc("amplitude V̄ (V)")
             .y_desc("|θ(2π) − θ(0)| / 2π")
             .draw()
-            .map_err(s)?;
+            .map_err(error_text)?;
         let turns = |r: f64| r.abs() / TAU;
         chart
             .draw_series(LineSeries::new(
                 scan.iter().map(|p| (p.amplitude_v, turns(p.rotation_rad))),
                 BLACK.stroke_width(1),
             ))
-            .map_err(s)?
+            .map_err(error_text)?
             .label("quasi-static tracker (uc track), one cycle from the global minimum")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+            .legend(line_key(BLACK));
         chart
             .draw_series(scan.iter().map(|p| {
                 let c = if p.snaps > 0 { color(1) } else { BLACK };
                 Circle::new((p.amplitude_v, turns(p.rotation_rad)), 4, c.filled())
             }))
-            .map_err(s)?
+            .map_err(error_text)?
             .label("tracker point (red: with snap-through)")
             .legend(|(x, y)| Circle::new((x + 10, y), 4, color(1).filled()));
         if !runs.is_empty() {
@@ -399,7 +374,7 @@ pub fn rotation_vs_amplitude(
                         c.stroke_width(2),
                     )
                 }))
-                .map_err(s)?
+                .map_err(error_text)?
                 .label("runs through the control loop (threshold probes, sweep points)")
                 .legend(|(x, y)| {
                     Rectangle::new([(x + 5, y - 4), (x + 15, y + 4)], color(0).stroke_width(2))
@@ -412,23 +387,16 @@ pub fn rotation_vs_amplitude(
                     vec![(x, -0.05), (x, 1.25)],
                     col.stroke_width(1),
                 ))
-                .map_err(s)?;
+                .map_err(error_text)?;
             chart
                 .draw_series(std::iter::once(Text::new(
                     label.to_owned(),
                     (x + 6.0, 1.2 - 0.06 * i as f64),
                     (FONT, 12).into_font().color(&col),
                 )))
-                .map_err(s)?;
+                .map_err(error_text)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 12))
-            .draw()
-            .map_err(s)
+        draw_legend(&mut chart, SeriesLabelPosition::LowerRight, 0.85, 12).map_err(error_text)
     })
 }
 
@@ -459,38 +427,29 @@ pub fn regimes(path: &Path, traces: &[TrackedTrace]) -> Result<(), SweepError> {
             .x_label_area_size(45)
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..TAU, y0..y1)
-            .map_err(s)?;
+            .map_err(error_text)?;
         chart
             .configure_mesh()
             .x_desc("actuation phase t (rad)")
             .y_desc("θ unwrapped (rad)")
             .draw()
-            .map_err(s)?;
+            .map_err(error_text)?;
         for (i, t) in traces.iter().enumerate() {
             let c = color(i);
             chart
                 .draw_series(LineSeries::new(t.points.clone(), c.stroke_width(2)))
-                .map_err(s)?
+                .map_err(error_text)?
                 .label(t.label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
+                .legend(line_key(c.stroke_width(2)));
             chart
                 .draw_series(
                     t.snaps
                         .iter()
                         .map(|&p| Cross::new(p, 7, BLACK.stroke_width(2))),
                 )
-                .map_err(s)?;
+                .map_err(error_text)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 13))
-            .draw()
-            .map_err(s)
+        draw_legend(&mut chart, SeriesLabelPosition::LowerLeft, 0.85, 13).map_err(error_text)
     })
 }
 
@@ -519,13 +478,13 @@ pub fn dynamic_vs_quasi_static(path: &Path, runs: &[&RunResult]) -> Result<(), S
             .x_label_area_size(45)
             .y_label_area_size(80)
             .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(s)?;
+            .map_err(error_text)?;
         chart
             .configure_mesh()
             .x_desc("actuation phase t (rad)")
             .y_desc("Δθ (rad)")
             .draw()
-            .map_err(s)?;
+            .map_err(error_text)?;
         for (i, (r, d)) in series.iter().enumerate() {
             let c = color(i);
             chart
@@ -533,23 +492,15 @@ pub fn dynamic_vs_quasi_static(path: &Path, runs: &[&RunResult]) -> Result<(), S
                     d.iter().map(|p| (p[0], p[1])),
                     c.stroke_width(2),
                 ))
-                .map_err(s)?
+                .map_err(error_text)?
                 .label(format!(
                     "{} {:.0} V",
                     rate_text(r.rate_rad_per_s),
                     r.amplitude_v
                 ))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
+                .legend(line_key(c.stroke_width(2)));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 13))
-            .draw()
-            .map_err(s)
+        draw_legend(&mut chart, SeriesLabelPosition::MiddleRight, 0.85, 13).map_err(error_text)
     })
 }
 

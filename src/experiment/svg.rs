@@ -1,6 +1,7 @@
 //! Line figures as SVG text (plotters' SVG backend, no font library: labels stay `<text>`
 //! elements whose layout plotters only estimates).
 
+use plotters::coord::CoordTranslate;
 use plotters::prelude::*;
 
 /// One curve of a panel.
@@ -26,6 +27,32 @@ pub struct Panel {
     pub y_label: String,
     /// The curves.
     pub series: Vec<Series>,
+}
+
+/// The key of a line series in a legend: a 20 px line in the series' style.
+pub(crate) fn line_key(
+    style: impl Into<ShapeStyle>,
+) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    let style = style.into();
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style)
+}
+
+/// Draws the legend of `chart` (the keys and labels of its labelled series) in a
+/// black-bordered box filled with white at `opacity`, at `position`, the labels in
+/// sans-serif at `font_px`.
+pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    opacity: f64,
+    font_px: u32,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(opacity))
+        .border_style(BLACK)
+        .label_font(("sans-serif", font_px))
+        .draw()
 }
 
 /// Width of a figure, px.
@@ -91,19 +118,14 @@ pub fn render(panels: &[Panel]) -> Result<String, String> {
                         .draw_series(LineSeries::new(run.iter().copied(), color.stroke_width(2)))
                         .map_err(|e| e.to_string())?;
                     if !labelled {
-                        drawn.label(s.name.as_str()).legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 20, y)], color)
-                        });
+                        drawn.label(s.name.as_str()).legend(line_key(color));
                         labelled = true;
                     }
                 }
             }
             if panel.series.len() > 1 {
-                chart
-                    .configure_series_labels()
-                    .background_style(WHITE.mix(0.8))
-                    .border_style(BLACK)
-                    .draw()
+                // plotters' defaults: middle right, 12 px labels.
+                draw_legend(&mut chart, SeriesLabelPosition::MiddleRight, 0.8, 12)
                     .map_err(|e| e.to_string())?;
             }
         }
