@@ -14,7 +14,9 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use super::figures::{self, Marker, ScanPoint, TrackedTrace};
-use super::sweep::{RunResult, SweepError, SweepOutcome, rate_text, write_json_atomic};
+use super::sweep::{
+    RunResult, SimThresholds, SweepError, SweepOutcome, rate_text, write_json_atomic,
+};
 use crate::config::Config;
 use crate::model::threshold::{
     CardioidActuation, ThresholdOptions, Thresholds, thresholds, track_cycle,
@@ -230,9 +232,49 @@ pub fn write_report(dir: &Path, cfg: &Config, out: &SweepOutcome) -> Result<Path
         source,
     })?;
     let model = model_side(cfg)?;
-    let mt = &model.thresholds;
-    let sim = out.thresholds.as_ref();
-    let thresholds = SummaryThresholds {
+    let summary = Summary {
+        runs: out.runs.iter().map(summary_run).collect(),
+        thresholds: summary_thresholds(&model.thresholds, out.thresholds.as_ref()),
+        shape: cfg.shape().name(),
+        shapes: model.shapes.clone(),
+        dynamic_runs: out.dynamic.iter().map(summary_run).collect(),
+        amplitude_scan: model.scan.clone(),
+        times: out.times,
+    };
+    write_json_atomic(&dir.join("summary.json"), &summary)?;
+    let figs = write_figures(&fig_dir, out, &model)?;
+
+    let mut md = String::new();
+    let w = &mut md;
+    md_header(w, cfg);
+    md_runs(w, out);
+    md_thresholds(w, cfg, &model, out.thresholds.as_ref());
+    md_dynamic(w, out);
+    let _ = writeln!(w, "\n## Figures\n");
+    for (f, caption) in &figs {
+        let _ = writeln!(w, "### {caption}\n\n![{caption}](figures/{f})\n");
+    }
+    let _ = writeln!(
+        w,
+        "## Timing (this invocation)\n\nruns {:.2} s ({} ticks), dynamic extras {:.2} s, thresholds {:.2} s; {} runs done now, {} skipped (already finished).",
+        out.times.runs_s,
+        out.times.runs_ticks,
+        out.times.dynamic_s,
+        out.times.thresholds_s,
+        out.ran,
+        out.skipped
+    );
+    let path = dir.join("report.md");
+    fs::write(&path, md).map_err(|source| SweepError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    Ok(path)
+}
+
+/// `summary.json`'s thresholds: by simulation where the sweep located them, else the model's.
+fn summary_thresholds(mt: &Thresholds, sim: Option<&SimThresholds>) -> SummaryThresholds {
+    SummaryThresholds {
         v_star: sim.map_or(mt.v_star, |t| t.v_star),
         v_double_star: sim.map_or(mt.v_double_star, |t| t.v_double_star),
         v_double_star_linear: mt.v_double_star_linear,
@@ -243,29 +285,26 @@ pub fn write_report(dir: &Path, cfg: &Config, out: &SweepOutcome) -> Result<Path
         model_v_double_star: mt.v_double_star,
         model_v_double_star_tracked: mt.v_double_star_tracked,
         experiment_v: EXPERIMENT_THRESHOLD_V,
-    };
-    let summary = Summary {
-        runs: out.runs.iter().map(summary_run).collect(),
-        thresholds: thresholds.clone(),
-        shape: cfg.shape().name(),
-        shapes: model.shapes.clone(),
-        dynamic_runs: out.dynamic.iter().map(summary_run).collect(),
-        amplitude_scan: model.scan.clone(),
-        times: out.times,
-    };
-    write_json_atomic(&dir.join("summary.json"), &summary)?;
+    }
+}
 
-    // Figures.
+/// Draws the figures into `fig_dir`; returns each file with its caption, in report order.
+fn write_figures(
+    fig_dir: &Path,
+    out: &SweepOutcome,
+    model: &ModelSide,
+) -> Result<Vec<(&'static str, String)>, SweepError> {
     let mut figs: Vec<(&str, String)> = Vec::new();
-    let qs: Vec<&RunResult> = out.runs.iter().collect();
-    let by_amp =
-        |a: f64| -> Vec<&RunResult> { out.runs.iter().filter(|r| r.amplitude_v == a).collect() };
     let top_amp = out
         .runs
         .iter()
         .map(|r| r.amplitude_v)
         .fold(f64::NEG_INFINITY, f64::max);
-    let overlay = by_amp(top_amp);
+    let overlay: Vec<&RunResult> = out
+        .runs
+        .iter()
+        .filter(|r| r.amplitude_v == top_amp)
+        .collect();
     if !overlay.is_empty() {
         figures::theta_vs_phase(
             &fig_dir.join("theta_vs_phase.svg"),
@@ -287,7 +326,9 @@ pub fn write_report(dir: &Path, cfg: &Config, out: &SweepOutcome) -> Result<Path
             "loci of k̄(t) and k(t) with the cone det k = 0 (Fig. 9a)".into(),
         ));
     }
-    let mut run_points: Vec<(f64, f64, u64)> = qs
+    let sim = out.thresholds.as_ref();
+    let mut run_points: Vec<(f64, f64, u64)> = out
+        .runs
         .iter()
         .map(|r| (r.amplitude_v, r.total_rotation_rad, r.snaps))
         .collect();
@@ -298,29 +339,11 @@ pub fn write_report(dir: &Path, cfg: &Config, out: &SweepOutcome) -> Result<Path
                 .map(|p| (p.amplitude_v, p.total_rotation_rad, p.snaps)),
         );
     }
-    let sim_star = sim.and_then(|t| t.v_star);
-    let sim_dstar = sim.and_then(|t| t.v_double_star);
-    let mut markers: Vec<Marker<'_>> = Vec::new();
-    if let Some(v) = sim_star {
-        markers.push((v, "V̄* (simulation)", 0));
-    }
-    if let Some(v) = sim_dstar {
-        markers.push((v, "V̄** (simulation)", 0));
-    }
-    if let Some(v) = mt.v_star {
-        markers.push((v, "V̄* (uc threshold)", 2));
-    }
-    if let Some(v) = mt.v_double_star {
-        markers.push((v, "V̄** (uc threshold)", 2));
-    }
-    markers.push((mt.v_double_star_linear, "V̄** linearised", 3));
-    markers.push((EXPERIMENT_THRESHOLD_V[0], "experiment 1200–1400 V", 4));
-    markers.push((EXPERIMENT_THRESHOLD_V[1], "", 4));
     figures::rotation_vs_amplitude(
         &fig_dir.join("rotation_vs_amplitude.svg"),
         &model.scan,
         &run_points,
-        &markers,
+        &threshold_markers(&model.thresholds, sim),
     )?;
     figs.push((
         "rotation_vs_amplitude.svg",
@@ -343,10 +366,33 @@ pub fn write_report(dir: &Path, cfg: &Config, out: &SweepOutcome) -> Result<Path
             "θ_dynamic − θ_quasi-static per rate".into(),
         ));
     }
+    Ok(figs)
+}
 
-    // report.md
-    let mut md = String::new();
-    let w = &mut md;
+/// The vertical lines of the rotation figure: the thresholds by simulation, the model's, the
+/// linearised V̄** and the paper's experimental range.
+fn threshold_markers(mt: &Thresholds, sim: Option<&SimThresholds>) -> Vec<Marker<'static>> {
+    let mut markers: Vec<Marker<'_>> = Vec::new();
+    if let Some(v) = sim.and_then(|t| t.v_star) {
+        markers.push((v, "V̄* (simulation)", 0));
+    }
+    if let Some(v) = sim.and_then(|t| t.v_double_star) {
+        markers.push((v, "V̄** (simulation)", 0));
+    }
+    if let Some(v) = mt.v_star {
+        markers.push((v, "V̄* (uc threshold)", 2));
+    }
+    if let Some(v) = mt.v_double_star {
+        markers.push((v, "V̄** (uc threshold)", 2));
+    }
+    markers.push((mt.v_double_star_linear, "V̄** linearised", 3));
+    markers.push((EXPERIMENT_THRESHOLD_V[0], "experiment 1200–1400 V", 4));
+    markers.push((EXPERIMENT_THRESHOLD_V[1], "", 4));
+    markers
+}
+
+/// `report.md`: the title and the sweep's set-up.
+fn md_header(w: &mut String, cfg: &Config) {
     let _ = writeln!(w, "# Sweep report\n");
     let _ = writeln!(
         w,
@@ -359,6 +405,10 @@ pub fn write_report(dir: &Path, cfg: &Config, out: &SweepOutcome) -> Result<Path
         cfg.waveform.ramp_out_s,
         cfg.waveform.phase0_rad
     );
+}
+
+/// `report.md`: the table of runs, quasi-static then dynamic.
+fn md_runs(w: &mut String, out: &SweepOutcome) {
     let _ = writeln!(w, "## Runs\n");
     let _ = writeln!(
         w,
@@ -386,6 +436,11 @@ pub fn write_report(dir: &Path, cfg: &Config, out: &SweepOutcome) -> Result<Path
         "\nθ turning by 2π is one full precession of the shape (the axis φ = (π − θ)/2 turns by π, \
          a cylinder's axis being defined mod π).\n"
     );
+}
+
+/// `report.md`: the thresholds by simulation, model and paper, by shape, and the probe runs.
+fn md_thresholds(w: &mut String, cfg: &Config, model: &ModelSide, sim: Option<&SimThresholds>) {
+    let mt = &model.thresholds;
     let _ = writeln!(w, "## Thresholds\n");
     let _ = writeln!(w, "| | V̄* | V̄** |\n|---|---|---|");
     if let Some(t) = sim {
@@ -441,91 +496,81 @@ pub fn write_report(dir: &Path, cfg: &Config, out: &SweepOutcome) -> Result<Path
          negative, where their response is weaker and hysteretic (why the paper kept them positive)."
     );
     if let Some(t) = sim {
-        let d = |a: Option<f64>, b: Option<f64>| match (a, b) {
-            (Some(a), Some(b)) => format!("{:+.2} V", a - b),
-            _ => "n/a".to_owned(),
-        };
+        md_probes(w, t, mt);
+    }
+}
+
+/// `report.md`: simulation against model, and the probe runs of the bisection.
+fn md_probes(w: &mut String, t: &SimThresholds, mt: &Thresholds) {
+    let d = |a: Option<f64>, b: Option<f64>| match (a, b) {
+        (Some(a), Some(b)) => format!("{:+.2} V", a - b),
+        _ => "n/a".to_owned(),
+    };
+    let _ = writeln!(
+        w,
+        "\nSimulation − model: V̄* {}, V̄** {} (bisection tolerance {} V). Definitions: V̄* = the \
+         smallest amplitude whose plateau turns θ by more than π; V̄** = the smallest amplitude \
+         that precesses with no snap event in the whole run (ramps included).\n",
+        d(t.v_star, mt.v_star),
+        d(t.v_double_star, mt.v_double_star),
+        t.tolerance_v
+    );
+    let _ = writeln!(w, "Probe runs (amplitude, rotation, snaps):\n");
+    let _ = writeln!(
+        w,
+        "| V̄ (V) | rotation (rad) | snaps (plateau) |\n|---|---|---|"
+    );
+    for p in &t.probes {
         let _ = writeln!(
             w,
-            "\nSimulation − model: V̄* {}, V̄** {} (bisection tolerance {} V). Definitions: V̄* = the \
-             smallest amplitude whose plateau turns θ by more than π; V̄** = the smallest amplitude \
-             that precesses with no snap event in the whole run (ramps included).\n",
-            d(t.v_star, mt.v_star),
-            d(t.v_double_star, mt.v_double_star),
-            t.tolerance_v
+            "| {:.3} | {:+.4} | {} ({}) |",
+            p.amplitude_v, p.total_rotation_rad, p.snaps, p.snaps_plateau
         );
-        let _ = writeln!(w, "Probe runs (amplitude, rotation, snaps):\n");
-        let _ = writeln!(
-            w,
-            "| V̄ (V) | rotation (rad) | snaps (plateau) |\n|---|---|---|"
-        );
-        for p in &t.probes {
+    }
+}
+
+/// `report.md`: the dynamic runs against their quasi-static twins, if any.
+fn md_dynamic(w: &mut String, out: &SweepOutcome) {
+    if out.dynamic.is_empty() {
+        return;
+    }
+    let _ = writeln!(w, "\n## Dynamic fidelity against quasi-static\n");
+    let _ = writeln!(
+        w,
+        "| ω | V̄ (V) | max \\|θ_dyn − θ_qs\\| (rad) | at phase (rad) | plateau only (rad) | rotation dyn (rad) |\n|---|---|---|---|---|---|"
+    );
+    for r in &out.dynamic {
+        if let Some(d) = &r.dynamic_vs_quasi_static {
             let _ = writeln!(
                 w,
-                "| {:.3} | {:+.4} | {} ({}) |",
-                p.amplitude_v, p.total_rotation_rad, p.snaps, p.snaps_plateau
+                "| {} | {:.0} | {:.3e} | {:.3} | {:.3e} | {:+.6} |",
+                rate_text(r.rate_rad_per_s),
+                r.amplitude_v,
+                d.max_abs_diff_rad,
+                d.phase_at_max_rad,
+                d.max_abs_diff_plateau_rad,
+                r.total_rotation_rad
             );
         }
     }
-    if !out.dynamic.is_empty() {
-        let _ = writeln!(w, "\n## Dynamic fidelity against quasi-static\n");
-        let _ = writeln!(
-            w,
-            "| ω | V̄ (V) | max \\|θ_dyn − θ_qs\\| (rad) | at phase (rad) | plateau only (rad) | rotation dyn (rad) |\n|---|---|---|---|---|---|"
-        );
-        for r in &out.dynamic {
-            if let Some(d) = &r.dynamic_vs_quasi_static {
-                let _ = writeln!(
-                    w,
-                    "| {} | {:.0} | {:.3e} | {:.3} | {:.3e} | {:+.6} |",
-                    rate_text(r.rate_rad_per_s),
-                    r.amplitude_v,
-                    d.max_abs_diff_rad,
-                    d.phase_at_max_rad,
-                    d.max_abs_diff_plateau_rad,
-                    r.total_rotation_rad
-                );
-            }
-        }
-        let worst = out
-            .dynamic
-            .iter()
-            .filter_map(|r| r.dynamic_vs_quasi_static.as_ref())
-            .map(|d| d.max_abs_diff_rad)
-            .fold(0.0f64, f64::max);
-        let _ = writeln!(
-            w,
-            "\nLargest difference over all rates: {worst:.3e} rad ({:.3}°). {}",
-            worst.to_degrees(),
-            if worst < 0.05 {
-                "Every rate turns θ by the same total rotation in both fidelities, and the \
-                 difference is a small lag of the dynamic θ where θ moves fastest (see the phase \
-                 of the maximum), growing with ω: the model is rate-independent over these rates, \
-                 as the paper observed experimentally between π/30 and π/150 rad/s."
-            } else {
-                "The dynamic model departs from the quasi-static one at these rates: it does not \
-                 reproduce the paper's observed rate independence here."
-            }
-        );
-    }
-    let _ = writeln!(w, "\n## Figures\n");
-    for (f, caption) in &figs {
-        let _ = writeln!(w, "### {caption}\n\n![{caption}](figures/{f})\n");
-    }
+    let worst = out
+        .dynamic
+        .iter()
+        .filter_map(|r| r.dynamic_vs_quasi_static.as_ref())
+        .map(|d| d.max_abs_diff_rad)
+        .fold(0.0f64, f64::max);
     let _ = writeln!(
         w,
-        "## Timing (this invocation)\n\nruns {:.2} s ({} ticks), dynamic extras {:.2} s, thresholds {:.2} s; {} runs done now, {} skipped (already finished).",
-        out.times.runs_s,
-        out.times.runs_ticks,
-        out.times.dynamic_s,
-        out.times.thresholds_s,
-        out.ran,
-        out.skipped
+        "\nLargest difference over all rates: {worst:.3e} rad ({:.3}°). {}",
+        worst.to_degrees(),
+        if worst < 0.05 {
+            "Every rate turns θ by the same total rotation in both fidelities, and the \
+             difference is a small lag of the dynamic θ where θ moves fastest (see the phase \
+             of the maximum), growing with ω: the model is rate-independent over these rates, \
+             as the paper observed experimentally between π/30 and π/150 rad/s."
+        } else {
+            "The dynamic model departs from the quasi-static one at these rates: it does not \
+             reproduce the paper's observed rate independence here."
+        }
     );
-    let path = dir.join("report.md");
-    fs::write(&path, md).map_err(|source| SweepError::Io {
-        path: path.clone(),
-        source,
-    })?;
-    Ok(path)
 }
