@@ -15,7 +15,7 @@ use crate::runtime::control_loop::StopSignal;
 use super::point::run_point;
 use super::probe::{ClockKind, build_backend};
 use super::store::{cached_thresholds, finished_result, thresholds_path, write_json_atomic};
-use super::thresholds::probe_config;
+use super::thresholds::{SimThresholds, probe_config};
 use super::{
     RunResult, SweepError, SweepOptions, SweepOutcome, SweepPoint, SweepProgress, SweepTimes,
     io_err, plan, point_config, thresholds_by_simulation,
@@ -46,6 +46,111 @@ fn unless_stopped(
     (i, run())
 }
 
+/// The runs of a sweep, in order: the points of `[sweep]`, then their dynamic companions
+/// (`--dynamic`); `configs[i]` is the config of run `i`.
+struct RunPlan {
+    points: Vec<SweepPoint>,
+    dyn_points: Vec<SweepPoint>,
+    configs: Vec<Config>,
+}
+
+impl RunPlan {
+    /// The points of `cfg`, their dynamic companions with `--dynamic`, and each run's
+    /// config (the sim backend in virtual time).
+    fn new(cfg: &Config, opts: &SweepOptions) -> Result<Self, SweepError> {
+        let points = plan(cfg);
+        let mut dyn_points = Vec::new();
+        if opts.dynamic {
+            for p in points
+                .iter()
+                .filter(|p| p.fidelity == Fidelity::QuasiStatic)
+            {
+                dyn_points.push(SweepPoint::new(
+                    p.rate_rad_per_s,
+                    p.amplitude_v,
+                    Fidelity::Dynamic,
+                ));
+            }
+        }
+        let configs: Vec<Config> = points
+            .iter()
+            .chain(&dyn_points)
+            .map(|p| {
+                let mut c = point_config(cfg, p)?;
+                if !opts.realtime {
+                    // Virtual time is a simulation: the sim backend, whatever the config drives
+                    // on the real clock.
+                    c.backend.kind = BackendKind::Sim;
+                }
+                Ok::<_, SweepError>(c)
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self {
+            points,
+            dyn_points,
+            configs,
+        })
+    }
+
+    /// The name of run `i`.
+    fn name(&self, i: usize) -> &str {
+        if i < self.points.len() {
+            &self.points[i].name
+        } else {
+            &self.dyn_points[i - self.points.len()].name
+        }
+    }
+}
+
+/// What is left of a sweep: the runs still to do and the results of those already finished.
+struct Pending {
+    /// The runs to do, by index in the plan.
+    todo: Vec<usize>,
+    /// Per run of the plan, its result: finished before, or once done now.
+    done: Vec<Option<RunResult>>,
+    /// Ticks of the runs to do.
+    total_ticks: u64,
+}
+
+impl Pending {
+    /// The runs of `plan` without a finished result for the same config in `dir`.
+    fn of(plan: &RunPlan, dir: &std::path::Path) -> Result<Self, SweepError> {
+        let mut todo = Vec::new();
+        let mut done: Vec<Option<RunResult>> = Vec::new();
+        let mut total_ticks = 0;
+        for (i, c) in plan.configs.iter().enumerate() {
+            let prev = finished_result(dir, plan.name(i), &c.to_json()?);
+            if prev.is_none() {
+                todo.push(i);
+                total_ticks += c.actuator()?.envelope.end_tick() + 1;
+            }
+            done.push(prev);
+        }
+        Ok(Self {
+            todo,
+            done,
+            total_ticks,
+        })
+    }
+
+    /// Files the results into `done`; returns the first error, an interruption only if
+    /// nothing else failed.
+    fn file(&mut self, results: Vec<(usize, Result<RunResult, SweepError>)>) -> Option<SweepError> {
+        let mut err = None;
+        for (i, r) in results {
+            match r {
+                Ok(r) => self.done[i] = Some(r),
+                Err(e) => {
+                    if err.is_none() || matches!(err, Some(SweepError::Interrupted { .. })) {
+                        err = Some(e);
+                    }
+                }
+            }
+        }
+        err
+    }
+}
+
 /// Runs (or resumes) the sweep of `cfg` into `opts.out_dir`, telling `progress` how it goes.
 pub fn run_sweep(
     cfg: &Config,
@@ -69,150 +174,59 @@ pub fn run_sweep(
     let pool = pool(if opts.realtime { 1 } else { opts.jobs })?;
 
     // Which runs are still to do.
-    let points = plan(cfg);
-    let mut dyn_points = Vec::new();
-    if opts.dynamic {
-        for p in points
-            .iter()
-            .filter(|p| p.fidelity == Fidelity::QuasiStatic)
-        {
-            dyn_points.push(SweepPoint::new(
-                p.rate_rad_per_s,
-                p.amplitude_v,
-                Fidelity::Dynamic,
-            ));
-        }
-    }
-    let configs: Vec<Config> = points
-        .iter()
-        .chain(&dyn_points)
-        .map(|p| {
-            let mut c = point_config(cfg, p)?;
-            if !opts.realtime {
-                // Virtual time is a simulation: the sim backend, whatever the config drives
-                // on the real clock.
-                c.backend.kind = BackendKind::Sim;
-            }
-            Ok::<_, SweepError>(c)
-        })
-        .collect::<Result<_, _>>()?;
+    let run_plan = RunPlan::new(cfg, opts)?;
     if opts.realtime {
         // Build the backend once up front so a missing one is reported before anything runs.
-        drop(build_backend(&configs[0], &opts.hardware)?);
+        drop(build_backend(&run_plan.configs[0], &opts.hardware)?);
     }
-    let mut todo = Vec::new();
-    let mut done: Vec<Option<RunResult>> = Vec::new();
-    let mut total_ticks = 0;
-    for (i, c) in configs.iter().enumerate() {
-        let name = if i < points.len() {
-            &points[i].name
-        } else {
-            &dyn_points[i - points.len()].name
-        };
-        let prev = finished_result(dir, name, &c.to_json()?);
-        if prev.is_none() {
-            todo.push(i);
-            total_ticks += c.actuator()?.envelope.end_tick() + 1;
-        }
-        done.push(prev);
-    }
-    let skipped = configs.len() - todo.len();
-    progress.begin(total_ticks);
+    let mut pending = Pending::of(&run_plan, dir)?;
+    let skipped = run_plan.configs.len() - pending.todo.len();
+    progress.begin(pending.total_ticks);
     if skipped > 0 {
         progress.line(&format!(
             "resuming: {skipped} of {} runs already finished in {}",
-            configs.len(),
+            run_plan.configs.len(),
             dir.display()
         ));
     }
     let mut times = SweepTimes::default();
-    let n_points = points.len();
-    let first_error = |results: Vec<(usize, Result<RunResult, SweepError>)>,
-                       done: &mut Vec<Option<RunResult>>|
-     -> Option<SweepError> {
-        let mut err = None;
-        for (i, r) in results {
-            match r {
-                Ok(r) => done[i] = Some(r),
-                Err(e) => {
-                    if err.is_none() || matches!(err, Some(SweepError::Interrupted { .. })) {
-                        err = Some(e);
-                    }
-                }
-            }
-        }
-        err
+    let n_points = run_plan.points.len();
+    let sweep = Sweep {
+        plan: &run_plan,
+        opts,
+        stop,
+        progress,
+        pool: &pool,
     };
 
     // 1. The sweep points (through the config's backend; real clock with --realtime).
     let started = Instant::now();
-    let clock = if opts.realtime {
-        ClockKind::Real
-    } else {
-        ClockKind::Virtual
-    };
-    let todo_points: Vec<usize> = todo.iter().copied().filter(|&i| i < n_points).collect();
-    let rt_guard = opts
-        .realtime
-        .then(|| crate::runtime::apply(&RealtimeOptions::best_effort()));
-    let results: Vec<(usize, Result<RunResult, SweepError>)> = pool.install(|| {
-        todo_points
-            .par_iter()
-            .map(|&i| {
-                unless_stopped(stop, i, || {
-                    run_point(
-                        dir,
-                        &configs[i],
-                        &points[i],
-                        clock,
-                        stop,
-                        progress,
-                        None,
-                        &opts.hardware,
-                    )
-                })
-            })
-            .collect()
-    });
-    if rt_guard.is_some() {
-        crate::runtime::release_cpu_dma_latency();
-    }
+    let todo_points: Vec<usize> = pending
+        .todo
+        .iter()
+        .copied()
+        .filter(|&i| i < n_points)
+        .collect();
+    let results = sweep.points(&todo_points);
     times.runs_ticks = todo_points
         .iter()
         .filter_map(|&i| results.iter().find(|(j, _)| *j == i))
         .filter_map(|(_, r)| r.as_ref().ok().map(|r| r.ticks))
         .sum();
     times.runs_s = started.elapsed().as_secs_f64();
-    let mut error = first_error(results, &mut done);
+    let mut error = pending.file(results);
 
     // 2. The dynamic extras (virtual time, sim), each compared with its quasi-static run.
     let started = Instant::now();
     if error.is_none() {
-        let todo_dyn: Vec<usize> = todo.iter().copied().filter(|&i| i >= n_points).collect();
-        let snapshot = done.clone();
-        let results: Vec<(usize, Result<RunResult, SweepError>)> = pool.install(|| {
-            todo_dyn
-                .par_iter()
-                .map(|&i| {
-                    unless_stopped(stop, i, || {
-                        let qs = snapshot[i - n_points].as_ref();
-                        let mut c = configs[i].clone();
-                        c.backend.kind = BackendKind::Sim;
-                        run_point(
-                            dir,
-                            &c,
-                            &dyn_points[i - n_points],
-                            ClockKind::Virtual,
-                            stop,
-                            progress,
-                            qs.filter(|r| !r.realtime),
-                            &HardwareOptions::default(),
-                        )
-                    })
-                })
-                .collect()
-        });
-        error = first_error(results, &mut done);
+        let todo_dyn: Vec<usize> = pending
+            .todo
+            .iter()
+            .copied()
+            .filter(|&i| i >= n_points)
+            .collect();
+        let results = sweep.dynamic_extras(&todo_dyn, &pending.done);
+        error = pending.file(results);
     }
     times.dynamic_s = started.elapsed().as_secs_f64();
 
@@ -220,42 +234,14 @@ pub fn run_sweep(
     let started = Instant::now();
     let mut thresholds = None;
     if error.is_none() && sw.thresholds && stop.count() == 0 {
-        let (_, probe_cfg) = probe_config(cfg)?;
-        let cached = cached_thresholds(dir, &probe_cfg.to_json()?, opts.threshold_tolerance_v);
-        let t = match cached {
-            Some(t) => t,
-            None => {
-                progress.line("locating V̄* and V̄** by simulation (bisection on the amplitude)...");
-                match pool
-                    .install(|| thresholds_by_simulation(cfg, opts.threshold_tolerance_v, stop))
-                {
-                    Ok(t) => {
-                        write_json_atomic(&thresholds_path(dir), &t)?;
-                        progress.line(&format!(
-                            "thresholds by simulation: V̄* = {} V, V̄** = {} V (±{} V; {} probes, {} ticks in {:.2} s)",
-                            t.v_star.map_or("n/a".into(), |v| format!("{v:.2}")),
-                            t.v_double_star.map_or("n/a".into(), |v| format!("{v:.2}")),
-                            t.tolerance_v,
-                            t.probes.len(),
-                            t.probe_ticks,
-                            t.wall_s
-                        ));
-                        t
-                    }
-                    Err(e) => {
-                        progress.finish();
-                        return Err(e);
-                    }
-                }
-            }
-        };
-        thresholds = Some(t);
+        thresholds = Some(sweep.thresholds(cfg)?);
     }
     times.thresholds_s = started.elapsed().as_secs_f64();
     progress.finish();
     if error.is_none() && stop.count() > 0 {
         error = Some(SweepError::Interrupted { done: 0, total: 0 });
     }
+    let done = pending.done;
     if let Some(e) = error {
         return Err(match e {
             SweepError::Interrupted { .. } => SweepError::Interrupted {
@@ -271,8 +257,124 @@ pub fn run_sweep(
         runs: all,
         dynamic,
         thresholds,
-        ran: todo.len(),
+        ran: pending.todo.len(),
         skipped,
         times,
     })
+}
+
+/// A sweep under way: its plan and options, the stop signal, the progress and the pool the
+/// runs share.
+struct Sweep<'a> {
+    plan: &'a RunPlan,
+    opts: &'a SweepOptions,
+    stop: &'a StopSignal,
+    progress: &'a dyn SweepProgress,
+    pool: &'a rayon::ThreadPool,
+}
+
+impl Sweep<'_> {
+    /// The sweep points `todo` (through the config's backend; the real clock, with the
+    /// real-time set-up, with `--realtime`).
+    fn points(&self, todo: &[usize]) -> Vec<(usize, Result<RunResult, SweepError>)> {
+        let (plan, opts, stop, progress) = (self.plan, self.opts, self.stop, self.progress);
+        let dir = &opts.out_dir;
+        let clock = if opts.realtime {
+            ClockKind::Real
+        } else {
+            ClockKind::Virtual
+        };
+        let rt_guard = opts
+            .realtime
+            .then(|| crate::runtime::apply(&RealtimeOptions::best_effort()));
+        let results: Vec<(usize, Result<RunResult, SweepError>)> = self.pool.install(|| {
+            todo.par_iter()
+                .map(|&i| {
+                    unless_stopped(stop, i, || {
+                        run_point(
+                            dir,
+                            &plan.configs[i],
+                            &plan.points[i],
+                            clock,
+                            stop,
+                            progress,
+                            None,
+                            &opts.hardware,
+                        )
+                    })
+                })
+                .collect()
+        });
+        if rt_guard.is_some() {
+            crate::runtime::release_cpu_dma_latency();
+        }
+        results
+    }
+
+    /// The dynamic extras `todo` (virtual time, sim), each compared with its quasi-static
+    /// run in `snapshot` (the results so far).
+    fn dynamic_extras(
+        &self,
+        todo: &[usize],
+        snapshot: &[Option<RunResult>],
+    ) -> Vec<(usize, Result<RunResult, SweepError>)> {
+        let (plan, stop, progress) = (self.plan, self.stop, self.progress);
+        let n_points = plan.points.len();
+        let dir = &self.opts.out_dir;
+        self.pool.install(|| {
+            todo.par_iter()
+                .map(|&i| {
+                    unless_stopped(stop, i, || {
+                        let qs = snapshot[i - n_points].as_ref();
+                        let mut c = plan.configs[i].clone();
+                        c.backend.kind = BackendKind::Sim;
+                        run_point(
+                            dir,
+                            &c,
+                            &plan.dyn_points[i - n_points],
+                            ClockKind::Virtual,
+                            stop,
+                            progress,
+                            qs.filter(|r| !r.realtime),
+                            &HardwareOptions::default(),
+                        )
+                    })
+                })
+                .collect()
+        })
+    }
+
+    /// The thresholds by simulation of `cfg`: cached in `DIR/thresholds.json`, else located
+    /// now and cached. A failure ends the progress display.
+    fn thresholds(&self, cfg: &Config) -> Result<SimThresholds, SweepError> {
+        let (opts, progress) = (self.opts, self.progress);
+        let dir = &opts.out_dir;
+        let (_, probe_cfg) = probe_config(cfg)?;
+        if let Some(t) = cached_thresholds(dir, &probe_cfg.to_json()?, opts.threshold_tolerance_v) {
+            return Ok(t);
+        }
+        progress.line("locating V̄* and V̄** by simulation (bisection on the amplitude)...");
+        match self
+            .pool
+            .install(|| thresholds_by_simulation(cfg, opts.threshold_tolerance_v, self.stop))
+        {
+            Ok(t) => {
+                write_json_atomic(&thresholds_path(dir), &t)?;
+                progress.line(&format!(
+                    "thresholds by simulation: V̄* = {} V, V̄** = {} V (±{} V; {} probes, {} ticks in {:.2} s)",
+                    t.v_star.map_or("n/a".into(), |v| format!("{v:.2}")),
+                    t.v_double_star.map_or("n/a".into(), |v| format!("{v:.2}")),
+                    t.tolerance_v,
+                    t.probes.len(),
+                    t.probe_ticks,
+                    t.wall_s
+                ));
+                Ok(t)
+            }
+            Err(e) => {
+                progress.finish();
+                Err(e)
+            }
+        }
+    }
 }
