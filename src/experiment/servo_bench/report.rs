@@ -163,79 +163,8 @@ fn targets(r: &[CaseResult], plants: &[PlantBranch]) -> Vec<Target> {
     let mut out = Vec::new();
     let mismatched = &PlantKind::ALL[1..];
     for shape in [ShapeKind::Window, ShapeKind::Cardioid] {
-        let shape_name = match shape {
-            ShapeKind::Window => "window",
-            ShapeKind::Cardioid => "cardioid",
-        };
         for &plant in mismatched {
-            let folds = plants
-                .iter()
-                .find(|p| p.plant == plant && p.shape == shape)
-                .is_some_and(|p| !p.bands_rad.is_empty());
-            let tag = format!("{shape_name}, camera, {}", plant.label());
-            if folds {
-                out.push(Target {
-                    what: format!("{tag}: branch continuous at the working amplitude"),
-                    met: false,
-                    detail: "the plant's branch folds: unreachable bands (see the plants table); \
-                             the targets below do not apply"
-                        .into(),
-                });
-                continue;
-            }
-            let (cam, fb, ff) = (SensorKind::Camera, Mode::Feedback, Mode::Feedforward);
-            let hold = hold_rms(r, shape, plant, fb, cam);
-            out.push(Target {
-                what: format!("{tag}: hold error ≤ 0.5° RMS"),
-                met: hold <= 0.5,
-                detail: format!("{hold:.3}° RMS over the holds at {HOLD_DEG:?}°"),
-            });
-            if let Some(s) = one(r, shape, plant, fb, cam, Test::Step { deg: 90.0 }) {
-                let ok = s.settle_s.is_some_and(|t| t <= 1.5)
-                    && s.overshoot_deg.is_some_and(|o| o <= 2.0)
-                    && s.snaps == 0;
-                out.push(Target {
-                    what: format!(
-                        "{tag}: 90° step settles to 0.5° in ≤ 1.5 s, ≤ 2° overshoot, no snap"
-                    ),
-                    met: ok,
-                    detail: format!(
-                        "settle {} s, overshoot {}°, {} snaps",
-                        fmt(s.settle_s, 3),
-                        fmt(s.overshoot_deg, 2),
-                        s.snaps
-                    ),
-                });
-            }
-            let track = |mode| {
-                one(
-                    r,
-                    shape,
-                    plant,
-                    mode,
-                    if mode == fb { cam } else { SensorKind::None },
-                    Test::Track { divisor: 30.0 },
-                )
-            };
-            if let (Some(t), Some(f)) = (track(fb), track(ff)) {
-                let rms = t.rms_deg.unwrap_or(f64::NAN);
-                out.push(Target {
-                    what: format!("{tag}: tracking at π/30 rad/s ≤ 1° RMS"),
-                    met: rms <= 1.0,
-                    detail: format!("{rms:.3}° RMS (max {}°)", fmt(t.max_deg, 3)),
-                });
-                let hold_ff = hold_rms(r, shape, plant, ff, SensorKind::None);
-                let ratio_hold = hold_ff / hold;
-                let ratio_track = f.rms_deg.unwrap_or(f64::NAN) / rms;
-                out.push(Target {
-                    what: format!("{tag}: feedback reduces the feedforward-only error ≥ 5×"),
-                    met: ratio_hold >= 5.0 && ratio_track >= 5.0,
-                    detail: format!(
-                        "hold {hold_ff:.3}° → {hold:.3}° ({ratio_hold:.1}×), tracking π/30 {}° → {rms:.3}° ({ratio_track:.1}×)",
-                        fmt(f.rms_deg, 3)
-                    ),
-                });
-            }
+            mismatched_plant_targets(r, plants, shape, plant, &mut out);
         }
         // Folded plants: never a limit cycle, at most one snap per band the reference's
         // path meets (from the start at 0°).
@@ -243,50 +172,7 @@ fn targets(r: &[CaseResult], plants: &[PlantBranch]) -> Vec<Target> {
             .iter()
             .filter(|p| p.shape == shape && !p.bands_rad.is_empty())
         {
-            let (mut runs, mut excess, mut most) = (0, 0u64, (String::new(), 0u64, 0u64));
-            for c in find(
-                r,
-                shape,
-                p.plant,
-                Mode::Feedback,
-                SensorKind::Camera,
-                |_| true,
-            )
-            .chain(find(
-                r,
-                shape,
-                p.plant,
-                Mode::Feedback,
-                SensorKind::Ideal,
-                |_| true,
-            )) {
-                let end = match c.case.test {
-                    Test::Step { deg } => (super::STEP_START_DEG + deg).to_radians(),
-                    Test::Hold { deg } => deg.to_radians(),
-                    Test::Track { .. } => std::f64::consts::PI,
-                };
-                let allowed: u64 = p
-                    .bands_rad
-                    .iter()
-                    .map(|&(lo, hi)| crossings(lo, hi, 0.0, end))
-                    .sum();
-                runs += 1;
-                excess = excess.max(c.snaps.saturating_sub(allowed));
-                if c.snaps > most.1 {
-                    most = (c.name.clone(), c.snaps, allowed);
-                }
-            }
-            out.push(Target {
-                what: format!(
-                    "{shape_name}, {}: no limit cycle across a fold (≤ 1 snap per band the reference meets)",
-                    p.plant.label()
-                ),
-                met: excess == 0,
-                detail: format!(
-                    "{runs} feedback runs, largest excess {excess}; most snaps: {} ({} snaps, {} band(s) met)",
-                    most.0, most.1, most.2
-                ),
-            });
+            out.push(fold_target(r, shape, p));
         }
         let ideal = find(
             r,
@@ -300,12 +186,137 @@ fn targets(r: &[CaseResult], plants: &[PlantBranch]) -> Vec<Target> {
         .fold(0.0f64, f64::max)
         .to_radians();
         out.push(Target {
-            what: format!("{shape_name}, ideal sensor, matched plant: hold error ≤ 1e−4 rad"),
+            what: format!(
+                "{}, ideal sensor, matched plant: hold error ≤ 1e−4 rad",
+                shape_name(shape)
+            ),
             met: ideal <= 1e-4,
             detail: format!("largest |error| {ideal:.2e} rad over the holds"),
         });
     }
     out
+}
+
+/// The shape as the targets name it.
+fn shape_name(shape: ShapeKind) -> &'static str {
+    match shape {
+        ShapeKind::Window => "window",
+        ShapeKind::Cardioid => "cardioid",
+    }
+}
+
+/// The targets of a plant that is not the model, with the camera: a continuous branch, then
+/// (if it is) the hold, the 90° step, tracking at π/30 and the gain of feedback over
+/// feedforward alone.
+fn mismatched_plant_targets(
+    r: &[CaseResult],
+    plants: &[PlantBranch],
+    shape: ShapeKind,
+    plant: PlantKind,
+    out: &mut Vec<Target>,
+) {
+    let folds = plants
+        .iter()
+        .find(|p| p.plant == plant && p.shape == shape)
+        .is_some_and(|p| !p.bands_rad.is_empty());
+    let tag = format!("{}, camera, {}", shape_name(shape), plant.label());
+    if folds {
+        out.push(Target {
+            what: format!("{tag}: branch continuous at the working amplitude"),
+            met: false,
+            detail: "the plant's branch folds: unreachable bands (see the plants table); \
+                     the targets below do not apply"
+                .into(),
+        });
+        return;
+    }
+    let (cam, fb, ff) = (SensorKind::Camera, Mode::Feedback, Mode::Feedforward);
+    let hold = hold_rms(r, shape, plant, fb, cam);
+    out.push(Target {
+        what: format!("{tag}: hold error ≤ 0.5° RMS"),
+        met: hold <= 0.5,
+        detail: format!("{hold:.3}° RMS over the holds at {HOLD_DEG:?}°"),
+    });
+    if let Some(s) = one(r, shape, plant, fb, cam, Test::Step { deg: 90.0 }) {
+        let ok = s.settle_s.is_some_and(|t| t <= 1.5)
+            && s.overshoot_deg.is_some_and(|o| o <= 2.0)
+            && s.snaps == 0;
+        out.push(Target {
+            what: format!("{tag}: 90° step settles to 0.5° in ≤ 1.5 s, ≤ 2° overshoot, no snap"),
+            met: ok,
+            detail: format!(
+                "settle {} s, overshoot {}°, {} snaps",
+                fmt(s.settle_s, 3),
+                fmt(s.overshoot_deg, 2),
+                s.snaps
+            ),
+        });
+    }
+    let track = |mode| {
+        one(
+            r,
+            shape,
+            plant,
+            mode,
+            if mode == fb { cam } else { SensorKind::None },
+            Test::Track { divisor: 30.0 },
+        )
+    };
+    if let (Some(t), Some(f)) = (track(fb), track(ff)) {
+        let rms = t.rms_deg.unwrap_or(f64::NAN);
+        out.push(Target {
+            what: format!("{tag}: tracking at π/30 rad/s ≤ 1° RMS"),
+            met: rms <= 1.0,
+            detail: format!("{rms:.3}° RMS (max {}°)", fmt(t.max_deg, 3)),
+        });
+        let hold_ff = hold_rms(r, shape, plant, ff, SensorKind::None);
+        let ratio_hold = hold_ff / hold;
+        let ratio_track = f.rms_deg.unwrap_or(f64::NAN) / rms;
+        out.push(Target {
+            what: format!("{tag}: feedback reduces the feedforward-only error ≥ 5×"),
+            met: ratio_hold >= 5.0 && ratio_track >= 5.0,
+            detail: format!(
+                "hold {hold_ff:.3}° → {hold:.3}° ({ratio_hold:.1}×), tracking π/30 {}° → {rms:.3}° ({ratio_track:.1}×)",
+                fmt(f.rms_deg, 3)
+            ),
+        });
+    }
+}
+
+/// A plant whose branch folds: no feedback run (camera or ideal sensor) snaps more than
+/// once per band its reference's path meets.
+fn fold_target(r: &[CaseResult], shape: ShapeKind, p: &PlantBranch) -> Target {
+    let (mut runs, mut excess, mut most) = (0, 0u64, (String::new(), 0u64, 0u64));
+    let feedback = |sensor| find(r, shape, p.plant, Mode::Feedback, sensor, |_| true);
+    for c in feedback(SensorKind::Camera).chain(feedback(SensorKind::Ideal)) {
+        let end = match c.case.test {
+            Test::Step { deg } => (super::STEP_START_DEG + deg).to_radians(),
+            Test::Hold { deg } => deg.to_radians(),
+            Test::Track { .. } => std::f64::consts::PI,
+        };
+        let allowed: u64 = p
+            .bands_rad
+            .iter()
+            .map(|&(lo, hi)| crossings(lo, hi, 0.0, end))
+            .sum();
+        runs += 1;
+        excess = excess.max(c.snaps.saturating_sub(allowed));
+        if c.snaps > most.1 {
+            most = (c.name.clone(), c.snaps, allowed);
+        }
+    }
+    Target {
+        what: format!(
+            "{}, {}: no limit cycle across a fold (≤ 1 snap per band the reference meets)",
+            shape_name(shape),
+            p.plant.label()
+        ),
+        met: excess == 0,
+        detail: format!(
+            "{runs} feedback runs, largest excess {excess}; most snaps: {} ({} snaps, {} band(s) met)",
+            most.0, most.1, most.2
+        ),
+    }
 }
 
 /// How many copies (every π) of the band (lo, hi) the path from `a` to `b` meets.
@@ -429,19 +440,7 @@ pub fn write_report(
         message: e.to_string(),
     })?;
     write_file(&dir.join("summary.json"), &json)?;
-    let plot = |name: &str, panels: Vec<Panel>| -> Result<(), BenchError> {
-        let text = svg::render(&panels).map_err(|message| BenchError::Output {
-            path: fig_dir.join(name),
-            message,
-        })?;
-        write_file(&fig_dir.join(name), &text)
-    };
-    plot("step_responses.svg", step_panels(r))?;
-    plot("error_vs_rate.svg", rate_panels(r, PlantKind::Alpha110))?;
-    plot(
-        "error_vs_rate_matched.svg",
-        rate_panels(r, PlantKind::Matched),
-    )?;
+    write_figures(&fig_dir, r)?;
 
     let mut md = String::new();
     let w = &mut md;
@@ -467,11 +466,62 @@ pub fn write_report(
             t.detail
         );
     }
+    md_plants(w, &plants);
+    for shape in [ShapeKind::Window, ShapeKind::Cardioid] {
+        let _ = writeln!(w, "\n## {shape:?} shape\n");
+        md_steps(w, r, shape);
+        md_holds(w, r, shape);
+        md_tracking(w, r, shape);
+    }
+    let _ = writeln!(
+        w,
+        "\nSteps of {STEP_DEG:?}° start at {}° (away from the shell's symmetry axes 0° and 90°, \
+         where every plant agrees with the model). Snaps are the simulated shell's (the truth); \
+         in brackets those the servo detected from its measurements.\n",
+        super::STEP_START_DEG
+    );
+    let _ = writeln!(w, "## Figures\n");
+    for (f, caption) in FIGURES {
+        let _ = writeln!(w, "### {caption}\n\n![{caption}](figures/{f})\n");
+    }
+    write_file(&dir.join("report.md"), &md)?;
+    Ok(summary)
+}
+
+/// The figures, file and caption, in report order.
+const FIGURES: [(&str, &str); 3] = [
+    ("step_responses.svg", "90° step responses"),
+    (
+        "error_vs_rate.svg",
+        "tracking error against the axis rate (plant α 1.10)",
+    ),
+    (
+        "error_vs_rate_matched.svg",
+        "tracking error against the axis rate (matched plant)",
+    ),
+];
+
+/// Draws the [`FIGURES`] into `fig_dir`.
+fn write_figures(fig_dir: &Path, r: &[CaseResult]) -> Result<(), BenchError> {
+    let plot = |name: &str, panels: Vec<Panel>| -> Result<(), BenchError> {
+        let text = svg::render(&panels).map_err(|message| BenchError::Output {
+            path: fig_dir.join(name),
+            message,
+        })?;
+        write_file(&fig_dir.join(name), &text)
+    };
+    plot(FIGURES[0].0, step_panels(r))?;
+    plot(FIGURES[1].0, rate_panels(r, PlantKind::Alpha110))?;
+    plot(FIGURES[2].0, rate_panels(r, PlantKind::Matched))
+}
+
+/// `report.md`: each plant's thresholds and its branch at the working amplitude.
+fn md_plants(w: &mut String, plants: &[PlantBranch]) {
     let _ = writeln!(
         w,
         "\n## Plants: thresholds and branch at the working amplitude\n\n| shape | plant | V̄ (V) | V̄* | V̄** (uncapped) | unreachable bands at V̄ (rad, every π) |\n|---|---|---|---|---|---|"
     );
-    for p in &plants {
+    for p in plants {
         let bands = if p.bands_rad.is_empty() {
             "none: continuous".to_owned()
         } else {
@@ -501,100 +551,86 @@ pub fn write_report(
             bands
         );
     }
-    for shape in [ShapeKind::Window, ShapeKind::Cardioid] {
-        let _ = writeln!(w, "\n## {shape:?} shape\n");
-        let _ = writeln!(
-            w,
-            "### Step responses (from {}°)\n\n| plant | mode | sensor | step | settle to 0.5° (s) | overshoot (°) | peak V | snaps (detected) |\n|---|---|---|---|---|---|---|---|",
-            super::STEP_START_DEG
-        );
-        for c in r.iter().filter(|c| c.case.shape == shape) {
-            if let Test::Step { deg } = c.case.test {
-                let _ = writeln!(
-                    w,
-                    "| {} | {} | {:?} | {deg:.0}° | {} | {} | {} | {} ({}) |",
-                    c.case.plant.label(),
-                    c.case.mode.label(),
-                    c.case.sensor,
-                    c.settle_s.map_or("> 3".to_owned(), |s| format!("{s:.3}")),
-                    fmt(c.overshoot_deg, 2),
-                    fmt(c.peak_v, 0),
-                    c.snaps,
-                    c.snaps_detected
-                );
-            }
-        }
-        let _ = writeln!(
-            w,
-            "\n### Hold error (RMS over {HOLD_DEG:?}°, after {} s)\n\n| plant | open loop | feedforward | ff + fb, ideal | ff + fb, camera |\n|---|---|---|---|---|",
-            super::case::HOLD_SETTLE_S
-        );
-        for plant in PlantKind::ALL {
-            let h = |m, s| format!("{:.4}°", hold_rms(r, shape, plant, m, s));
-            let _ = writeln!(
-                w,
-                "| {} | {} | {} | {} | {} |",
-                plant.label(),
-                h(Mode::OpenLoop, SensorKind::None),
-                h(Mode::Feedforward, SensorKind::None),
-                h(Mode::Feedback, SensorKind::Ideal),
-                h(Mode::Feedback, SensorKind::Camera)
-            );
-        }
-        let _ = writeln!(
-            w,
-            "\n### Tracking one half-turn: RMS / max error (°) against the axis rate\n\n| plant | mode | sensor | {} |\n|---|---|---|{}",
-            TRACK_DIVISORS.map(|d| format!("π/{d:.0}")).join(" | "),
-            "---|".repeat(TRACK_DIVISORS.len())
-        );
-        for plant in PlantKind::ALL {
-            for (mode, sensor) in [
-                (Mode::OpenLoop, SensorKind::None),
-                (Mode::Feedforward, SensorKind::None),
-                (Mode::Feedback, SensorKind::Ideal),
-                (Mode::Feedback, SensorKind::Camera),
-            ] {
-                let cells: Vec<String> = TRACK_DIVISORS
-                    .iter()
-                    .map(|&d| {
-                        one(r, shape, plant, mode, sensor, Test::Track { divisor: d })
-                            .map_or("—".to_owned(), |c| {
-                                format!("{} / {}", fmt(c.rms_deg, 3), fmt(c.max_deg, 2))
-                            })
-                    })
-                    .collect();
-                let _ = writeln!(
-                    w,
-                    "| {} | {} | {:?} | {} |",
-                    plant.label(),
-                    mode.label(),
-                    sensor,
-                    cells.join(" | ")
-                );
-            }
-        }
-    }
+}
+
+/// `report.md`: the step responses of one shape.
+fn md_steps(w: &mut String, r: &[CaseResult], shape: ShapeKind) {
     let _ = writeln!(
         w,
-        "\nSteps of {STEP_DEG:?}° start at {}° (away from the shell's symmetry axes 0° and 90°, \
-         where every plant agrees with the model). Snaps are the simulated shell's (the truth); \
-         in brackets those the servo detected from its measurements.\n",
+        "### Step responses (from {}°)\n\n| plant | mode | sensor | step | settle to 0.5° (s) | overshoot (°) | peak V | snaps (detected) |\n|---|---|---|---|---|---|---|---|",
         super::STEP_START_DEG
     );
-    let _ = writeln!(w, "## Figures\n");
-    for (f, caption) in [
-        ("step_responses.svg", "90° step responses"),
-        (
-            "error_vs_rate.svg",
-            "tracking error against the axis rate (plant α 1.10)",
-        ),
-        (
-            "error_vs_rate_matched.svg",
-            "tracking error against the axis rate (matched plant)",
-        ),
-    ] {
-        let _ = writeln!(w, "### {caption}\n\n![{caption}](figures/{f})\n");
+    for c in r.iter().filter(|c| c.case.shape == shape) {
+        if let Test::Step { deg } = c.case.test {
+            let _ = writeln!(
+                w,
+                "| {} | {} | {:?} | {deg:.0}° | {} | {} | {} | {} ({}) |",
+                c.case.plant.label(),
+                c.case.mode.label(),
+                c.case.sensor,
+                c.settle_s.map_or("> 3".to_owned(), |s| format!("{s:.3}")),
+                fmt(c.overshoot_deg, 2),
+                fmt(c.peak_v, 0),
+                c.snaps,
+                c.snaps_detected
+            );
+        }
     }
-    write_file(&dir.join("report.md"), &md)?;
-    Ok(summary)
+}
+
+/// `report.md`: the hold errors of one shape, per plant and mode.
+fn md_holds(w: &mut String, r: &[CaseResult], shape: ShapeKind) {
+    let _ = writeln!(
+        w,
+        "\n### Hold error (RMS over {HOLD_DEG:?}°, after {} s)\n\n| plant | open loop | feedforward | ff + fb, ideal | ff + fb, camera |\n|---|---|---|---|---|",
+        super::case::HOLD_SETTLE_S
+    );
+    for plant in PlantKind::ALL {
+        let h = |m, s| format!("{:.4}°", hold_rms(r, shape, plant, m, s));
+        let _ = writeln!(
+            w,
+            "| {} | {} | {} | {} | {} |",
+            plant.label(),
+            h(Mode::OpenLoop, SensorKind::None),
+            h(Mode::Feedforward, SensorKind::None),
+            h(Mode::Feedback, SensorKind::Ideal),
+            h(Mode::Feedback, SensorKind::Camera)
+        );
+    }
+}
+
+/// `report.md`: the tracking errors of one shape against the axis rate.
+fn md_tracking(w: &mut String, r: &[CaseResult], shape: ShapeKind) {
+    let _ = writeln!(
+        w,
+        "\n### Tracking one half-turn: RMS / max error (°) against the axis rate\n\n| plant | mode | sensor | {} |\n|---|---|---|{}",
+        TRACK_DIVISORS.map(|d| format!("π/{d:.0}")).join(" | "),
+        "---|".repeat(TRACK_DIVISORS.len())
+    );
+    for plant in PlantKind::ALL {
+        for (mode, sensor) in [
+            (Mode::OpenLoop, SensorKind::None),
+            (Mode::Feedforward, SensorKind::None),
+            (Mode::Feedback, SensorKind::Ideal),
+            (Mode::Feedback, SensorKind::Camera),
+        ] {
+            let cells: Vec<String> = TRACK_DIVISORS
+                .iter()
+                .map(|&d| {
+                    one(r, shape, plant, mode, sensor, Test::Track { divisor: d })
+                        .map_or("—".to_owned(), |c| {
+                            format!("{} / {}", fmt(c.rms_deg, 3), fmt(c.max_deg, 2))
+                        })
+                })
+                .collect();
+            let _ = writeln!(
+                w,
+                "| {} | {} | {:?} | {} |",
+                plant.label(),
+                mode.label(),
+                sensor,
+                cells.join(" | ")
+            );
+        }
+    }
 }
