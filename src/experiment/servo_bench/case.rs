@@ -9,7 +9,7 @@ use super::{BenchError, STEP_START_DEG, rad};
 use crate::backend::factory::HardwareOptions;
 use crate::backend::{BackendError, BackendKind, DacBackend, Telemetry};
 use crate::config::{Config, PlantConfig, ReferenceKind, SensorConfig, WaveShape};
-use crate::control::{FeedforwardKind, InverseTable, Servo};
+use crate::control::{FeedforwardKind, InverseTable, Reference, Servo};
 use crate::runtime::VirtualClock;
 use crate::runtime::control_loop::{
     LoopOptions, LoopSettings, Progress, StopSignal, run_servo_loop,
@@ -335,11 +335,16 @@ impl Case {
         let servo_report = report.servo.clone().unwrap_or_default();
         let rate_hz = cfg.tick_rate_hz();
         let start = env.ramp_in_ticks();
-        let stop = env.stop_tick().min(rec.phi.len() as u64);
         let s = cfg.servo.as_ref().expect("a bench case has [servo]");
-        let reference = s.reference(0.0);
-        let tau = |tick: u64| (tick as f64 - start as f64) / rate_hz;
-        let err_deg = |tick: u64| (rec.phi[tick as usize] - reference.at(tau(tick)).0).to_degrees();
+        let truth = Truth {
+            phi: &rec.phi,
+            peak_v: &rec.peak_v,
+            reference: s.reference(0.0),
+            start,
+            stop: env.stop_tick().min(rec.phi.len() as u64),
+            rate_hz,
+        };
+        let stop = truth.stop;
         let mut out = CaseResult {
             case: *self,
             name,
@@ -350,7 +355,7 @@ impl Case {
             rms_deg: None,
             max_deg: None,
             final_error_deg: if stop > 0 {
-                err_deg(stop - 1)
+                truth.err_deg(stop - 1)
             } else {
                 f64::NAN
             },
@@ -361,65 +366,100 @@ impl Case {
             ticks: report.last_tick + 1,
             trace: Vec::new(),
         };
-        let ticks_of = |s: f64| start + (s * rate_hz).round() as u64;
-        let stats = |from: u64, to: u64| {
-            let (mut sq, mut max, mut n) = (0.0, 0.0f64, 0u64);
-            for k in from..to.min(stop) {
-                let e = err_deg(k);
-                sq += e * e;
-                max = max.max(e.abs());
-                n += 1;
-            }
-            ((sq / n.max(1) as f64).sqrt(), max)
-        };
         match self.test {
-            Test::Step { deg } => {
-                let at = ticks_of(STEP_AT_S);
-                let target = rad(STEP_START_DEG + deg);
-                let (mut last_out, mut over) = (None, 0.0f64);
-                let mut peak = 0.0f64;
-                for k in at..stop {
-                    let e = (rec.phi[k as usize] - target).to_degrees();
-                    over = over.max(e * deg.signum());
-                    peak = peak.max(rec.peak_v[k as usize]);
-                    if e.abs() > SETTLE_DEG {
-                        last_out = Some(k);
-                    }
-                }
-                out.settle_s = match last_out {
-                    None => Some(0.0),
-                    Some(k) if k + 1 < stop => Some((k + 1 - at) as f64 / rate_hz),
-                    Some(_) => None,
-                };
-                out.overshoot_deg = Some(over.max(0.0));
-                out.peak_v = Some(peak);
-                let settled = out.settle_s.map_or(stop, |s| at + (s * rate_hz) as u64);
-                out.max_deg = Some(stats(settled, stop).1);
-                let stride = ((stop - at) / 600).max(1);
-                let from = at.saturating_sub((0.2 * rate_hz) as u64);
-                out.trace = (from..stop)
-                    .step_by(stride as usize)
-                    .map(|k| {
-                        let t = (k as f64 - at as f64) / rate_hz;
-                        (t, (rec.phi[k as usize] - rad(STEP_START_DEG)).to_degrees())
-                    })
-                    .collect();
-            }
+            Test::Step { deg } => truth.step_response(deg, &mut out),
             Test::Hold { .. } => {
-                let (rms, max) = stats(ticks_of(HOLD_SETTLE_S), stop);
+                let (rms, max) = truth.stats(truth.ticks_of(HOLD_SETTLE_S), stop);
                 out.rms_deg = Some(rms);
                 out.max_deg = Some(max);
             }
             Test::Track { divisor } => {
                 let dur = divisor;
                 let skip = (0.1 * dur).min(0.5);
-                let (rms, max) = stats(ticks_of(skip), ticks_of(dur));
+                let (rms, max) = truth.stats(truth.ticks_of(skip), truth.ticks_of(dur));
                 out.rms_deg = Some(rms);
                 out.max_deg = Some(max);
                 out.rate_rad_per_s = Some(PI / divisor);
             }
         }
         Ok(out)
+    }
+}
+
+/// The simulator's truth of one run against the case's reference, by tick.
+struct Truth<'a> {
+    /// φ of the truth per tick, unwrapped, rad.
+    phi: &'a [f64],
+    /// max |V| per tick.
+    peak_v: &'a [f64],
+    /// The reference, its time from the end of the ramp in.
+    reference: Reference,
+    /// The tick the ramp in ends (the reference's time 0).
+    start: u64,
+    /// The first tick not measured (the stop, or the end of the record).
+    stop: u64,
+    /// Loop rate, Hz.
+    rate_hz: f64,
+}
+
+impl Truth<'_> {
+    /// The error of the truth against the reference at `tick`, degrees.
+    fn err_deg(&self, tick: u64) -> f64 {
+        let tau = (tick as f64 - self.start as f64) / self.rate_hz;
+        (self.phi[tick as usize] - self.reference.at(tau).0).to_degrees()
+    }
+
+    /// The tick `s` seconds after the ramp in.
+    fn ticks_of(&self, s: f64) -> u64 {
+        self.start + (s * self.rate_hz).round() as u64
+    }
+
+    /// RMS and largest |error| from tick `from` to `to` (not after the stop), degrees.
+    fn stats(&self, from: u64, to: u64) -> (f64, f64) {
+        let (mut sq, mut max, mut n) = (0.0, 0.0f64, 0u64);
+        for k in from..to.min(self.stop) {
+            let e = self.err_deg(k);
+            sq += e * e;
+            max = max.max(e.abs());
+            n += 1;
+        }
+        ((sq / n.max(1) as f64).sqrt(), max)
+    }
+
+    /// A step of `deg` at [`STEP_AT_S`]: settling time, overshoot, peak voltage, the error
+    /// once settled and the trace of the response.
+    fn step_response(&self, deg: f64, out: &mut CaseResult) {
+        let (stop, rate_hz) = (self.stop, self.rate_hz);
+        let at = self.ticks_of(STEP_AT_S);
+        let target = rad(STEP_START_DEG + deg);
+        let (mut last_out, mut over) = (None, 0.0f64);
+        let mut peak = 0.0f64;
+        for k in at..stop {
+            let e = (self.phi[k as usize] - target).to_degrees();
+            over = over.max(e * deg.signum());
+            peak = peak.max(self.peak_v[k as usize]);
+            if e.abs() > SETTLE_DEG {
+                last_out = Some(k);
+            }
+        }
+        out.settle_s = match last_out {
+            None => Some(0.0),
+            Some(k) if k + 1 < stop => Some((k + 1 - at) as f64 / rate_hz),
+            Some(_) => None,
+        };
+        out.overshoot_deg = Some(over.max(0.0));
+        out.peak_v = Some(peak);
+        let settled = out.settle_s.map_or(stop, |s| at + (s * rate_hz) as u64);
+        out.max_deg = Some(self.stats(settled, stop).1);
+        let stride = ((stop - at) / 600).max(1);
+        let from = at.saturating_sub((0.2 * rate_hz) as u64);
+        out.trace = (from..stop)
+            .step_by(stride as usize)
+            .map(|k| {
+                let t = (k as f64 - at as f64) / rate_hz;
+                (t, (self.phi[k as usize] - rad(STEP_START_DEG)).to_degrees())
+            })
+            .collect();
     }
 }
 
