@@ -227,48 +227,7 @@ pub fn bending_test(
     let l = setup.shell.radius_m;
     let n = steps + 1;
     let dv = opts.v_max_v / steps as f64;
-    let mut out = BendingTest {
-        v_bar_v: Vec::with_capacity(n),
-        theta_rad: Vec::with_capacity(n),
-        k_per_m: Vec::with_capacity(n),
-        phi_rad: Vec::with_capacity(n),
-        w_a_m: Vec::with_capacity(n),
-        theta_b_rad: Vec::with_capacity(n),
-        k_b_per_m: Vec::with_capacity(n),
-        phi_b_rad: Vec::with_capacity(n),
-        w_b_end_m: Vec::with_capacity(n),
-        theta_branch_rad: Vec::with_capacity(n),
-        w_a_branch_m: Vec::with_capacity(n),
-        branch_d2u: Vec::with_capacity(n),
-        branch_stable: Vec::with_capacity(n),
-        summary: BendingTestSummary {
-            scene: "bending-test",
-            point_a: POINT_A_DESCRIPTION,
-            v_max_v: opts.v_max_v,
-            steps,
-            w_a_start_m: 0.0,
-            w_a_end_m: 0.0,
-            dw_a_m: 0.0,
-            max_abs_dw_a_m: 0.0,
-            k_start_per_m: 0.0,
-            k_end_per_m: 0.0,
-            phi_end_rad: 0.0,
-            snaps: 0,
-            first_snap_v: None,
-            dw_a_before_snap_m: None,
-            fold_v: None,
-            fold_dw_a_m: None,
-            branch_dw_a_end_m: 0.0,
-            branch_stable_end: true,
-            b_phi_start_rad: psi_b,
-            point_b_end: POINT_B_END_DESCRIPTION,
-            b_w_end_start_m: 0.0,
-            b_dw_end_m: 0.0,
-            b_snaps: 0,
-            paper_dw_m: PAPER_BENDING_DW_M,
-            table: Vec::new(),
-        },
-    };
+    let mut out = BendingTest::with_capacity(n, BendingTestSummary::new(opts, steps, psi_b));
     let mut branch = eq_a;
     let mut fold_bracket = None;
     for i in 0..n {
@@ -321,71 +280,158 @@ pub fn bending_test(
         out.branch_d2u.push(branch.d2u);
         out.branch_stable.push(branch.stable);
     }
-    // The fold: U'' = 0 on the branch, by bisection in V̄.
-    if let Some((mut lo, mut hi, theta_lo)) = fold_bracket {
-        let mut theta = theta_lo;
-        while hi - lo > 1e-6 {
-            let mid = 0.5 * (lo + hi);
-            match nearest_equilibrium(&act, kbar(mid), theta) {
-                Some(e) if e.stable => {
-                    lo = mid;
-                    theta = e.theta;
-                }
-                _ => hi = mid,
-            }
-        }
-        let fold = 0.5 * (lo + hi);
-        out.summary.fold_v = Some(fold);
-        out.summary.fold_dw_a_m = nearest_equilibrium(&act, kbar(lo), theta)
-            .map(|e| peripheral_displacement_m(e.k, e.phi, l, POINT_A_PSI_RAD) - out.w_a_m[0]);
+    if let Some(bracket) = fold_bracket {
+        let (fold_v, fold_w_a_m) = fold(&act, kbar, bracket, l);
+        out.summary.fold_v = Some(fold_v);
+        out.summary.fold_dw_a_m = fold_w_a_m.map(|w| w - out.w_a_m[0]);
     }
-    let w0 = out.w_a_m[0];
-    let wb0 = out.w_b_end_m[0];
-    let wbr0 = out.w_a_branch_m[0];
-    let s = &mut out.summary;
-    s.w_a_start_m = w0;
-    s.w_a_end_m = *out.w_a_m.last().expect("non-empty");
-    s.dw_a_m = s.w_a_end_m - w0;
-    s.max_abs_dw_a_m = out.w_a_m.iter().map(|w| (w - w0).abs()).fold(0.0, f64::max);
-    s.k_start_per_m = out.k_per_m[0];
-    s.k_end_per_m = *out.k_per_m.last().expect("non-empty");
-    s.phi_end_rad = *out.phi_rad.last().expect("non-empty");
-    s.branch_dw_a_end_m = out.w_a_branch_m[n - 1] - wbr0;
-    s.branch_stable_end = out.branch_stable[n - 1];
-    s.b_w_end_start_m = wb0;
-    s.b_dw_end_m = out.w_b_end_m[n - 1] - wb0;
-    // The table: every 250 V of the grid, and the fold.
-    let mut table: Vec<BendingTableRow> = (0..n)
-        .filter(|&i| {
-            let v = out.v_bar_v[i];
-            i == n - 1 || (v > 0.0 && (v / 250.0 - (v / 250.0).round()).abs() < 1e-9)
-        })
-        .map(|i| BendingTableRow {
-            v_bar_v: out.v_bar_v[i],
-            dw_a_tracked_m: out.w_a_m[i] - w0,
-            dw_a_branch_m: out.w_a_branch_m[i] - wbr0,
-            branch_stable: out.branch_stable[i],
-            dw_b_end_m: out.w_b_end_m[i] - wb0,
-        })
-        .collect();
-    table.dedup_by(|a, b| a.v_bar_v == b.v_bar_v);
-    if let (Some(fv), Some(fdw)) = (s.fold_v, s.fold_dw_a_m) {
-        let kb = kbar(fv);
+    out.summarize();
+    out.summary.table = out.table(|fold_v| {
+        let kb = kbar(fold_v);
         let mut trb = QuasiStaticTracker::new(act.cone, kbar(0.0), eq_b.theta);
         let th_b = trb.step(kb).theta_unwrapped;
         let pot = Potential::from_voigt(&act.cone, kb);
         let (k, phi) = act.cone.cylinder(pot.kappa_m(th_b), th_b);
-        table.push(BendingTableRow {
-            v_bar_v: fv,
-            dw_a_tracked_m: fdw,
-            dw_a_branch_m: fdw,
-            branch_stable: true,
-            dw_b_end_m: peripheral_displacement_m(k, phi, l, psi_b) - wb0,
-        });
-        table.sort_by(|a, b| a.v_bar_v.total_cmp(&b.v_bar_v));
-    }
-    s.table = table;
+        peripheral_displacement_m(k, phi, l, psi_b)
+    });
     Ok(out)
+}
+
+/// The fold of configuration (a)'s branch, bracketed by `(lo, hi, θ at lo)` in V̄: where
+/// U'' = 0 on it, by bisection to 1e−6 V; and w at point A on the branch just before it.
+fn fold(
+    act: &CardioidActuation,
+    kbar: impl Fn(f64) -> [f64; 3],
+    (mut lo, mut hi, theta_lo): (f64, f64, f64),
+    radius_m: f64,
+) -> (f64, Option<f64>) {
+    let mut theta = theta_lo;
+    while hi - lo > 1e-6 {
+        let mid = 0.5 * (lo + hi);
+        match nearest_equilibrium(act, kbar(mid), theta) {
+            Some(e) if e.stable => {
+                lo = mid;
+                theta = e.theta;
+            }
+            _ => hi = mid,
+        }
+    }
+    let w_a = nearest_equilibrium(act, kbar(lo), theta)
+        .map(|e| peripheral_displacement_m(e.k, e.phi, radius_m, POINT_A_PSI_RAD));
+    (0.5 * (lo + hi), w_a)
+}
+
+impl BendingTestSummary {
+    /// The summary before the sweep: its set-up, every result zero or unknown.
+    fn new(opts: &BendingTestOptions, steps: usize, b_phi_start_rad: f64) -> Self {
+        Self {
+            scene: "bending-test",
+            point_a: POINT_A_DESCRIPTION,
+            v_max_v: opts.v_max_v,
+            steps,
+            w_a_start_m: 0.0,
+            w_a_end_m: 0.0,
+            dw_a_m: 0.0,
+            max_abs_dw_a_m: 0.0,
+            k_start_per_m: 0.0,
+            k_end_per_m: 0.0,
+            phi_end_rad: 0.0,
+            snaps: 0,
+            first_snap_v: None,
+            dw_a_before_snap_m: None,
+            fold_v: None,
+            fold_dw_a_m: None,
+            branch_dw_a_end_m: 0.0,
+            branch_stable_end: true,
+            b_phi_start_rad,
+            point_b_end: POINT_B_END_DESCRIPTION,
+            b_w_end_start_m: 0.0,
+            b_dw_end_m: 0.0,
+            b_snaps: 0,
+            paper_dw_m: PAPER_BENDING_DW_M,
+            table: Vec::new(),
+        }
+    }
+}
+
+impl BendingTest {
+    /// No samples yet, room for `n`.
+    fn with_capacity(n: usize, summary: BendingTestSummary) -> Self {
+        Self {
+            v_bar_v: Vec::with_capacity(n),
+            theta_rad: Vec::with_capacity(n),
+            k_per_m: Vec::with_capacity(n),
+            phi_rad: Vec::with_capacity(n),
+            w_a_m: Vec::with_capacity(n),
+            theta_b_rad: Vec::with_capacity(n),
+            k_b_per_m: Vec::with_capacity(n),
+            phi_b_rad: Vec::with_capacity(n),
+            w_b_end_m: Vec::with_capacity(n),
+            theta_branch_rad: Vec::with_capacity(n),
+            w_a_branch_m: Vec::with_capacity(n),
+            branch_d2u: Vec::with_capacity(n),
+            branch_stable: Vec::with_capacity(n),
+            summary,
+        }
+    }
+
+    /// The summary's start and end values, from the samples (at least one).
+    fn summarize(&mut self) {
+        let n = self.v_bar_v.len();
+        let w0 = self.w_a_m[0];
+        let wb0 = self.w_b_end_m[0];
+        let wbr0 = self.w_a_branch_m[0];
+        let s = &mut self.summary;
+        s.w_a_start_m = w0;
+        s.w_a_end_m = *self.w_a_m.last().expect("non-empty");
+        s.dw_a_m = s.w_a_end_m - w0;
+        s.max_abs_dw_a_m = self
+            .w_a_m
+            .iter()
+            .map(|w| (w - w0).abs())
+            .fold(0.0, f64::max);
+        s.k_start_per_m = self.k_per_m[0];
+        s.k_end_per_m = *self.k_per_m.last().expect("non-empty");
+        s.phi_end_rad = *self.phi_rad.last().expect("non-empty");
+        s.branch_dw_a_end_m = self.w_a_branch_m[n - 1] - wbr0;
+        s.branch_stable_end = self.branch_stable[n - 1];
+        s.b_w_end_start_m = wb0;
+        s.b_dw_end_m = self.w_b_end_m[n - 1] - wb0;
+    }
+
+    /// The comparison table: every 250 V of the grid, the last voltage, and the fold (with
+    /// reading (b)'s w at the fold from `w_b_end_at`).
+    fn table(&self, w_b_end_at: impl Fn(f64) -> f64) -> Vec<BendingTableRow> {
+        let n = self.v_bar_v.len();
+        let w0 = self.w_a_m[0];
+        let wb0 = self.w_b_end_m[0];
+        let wbr0 = self.w_a_branch_m[0];
+        let mut table: Vec<BendingTableRow> = (0..n)
+            .filter(|&i| {
+                let v = self.v_bar_v[i];
+                i == n - 1 || (v > 0.0 && (v / 250.0 - (v / 250.0).round()).abs() < 1e-9)
+            })
+            .map(|i| BendingTableRow {
+                v_bar_v: self.v_bar_v[i],
+                dw_a_tracked_m: self.w_a_m[i] - w0,
+                dw_a_branch_m: self.w_a_branch_m[i] - wbr0,
+                branch_stable: self.branch_stable[i],
+                dw_b_end_m: self.w_b_end_m[i] - wb0,
+            })
+            .collect();
+        table.dedup_by(|a, b| a.v_bar_v == b.v_bar_v);
+        if let (Some(fv), Some(fdw)) = (self.summary.fold_v, self.summary.fold_dw_a_m) {
+            table.push(BendingTableRow {
+                v_bar_v: fv,
+                dw_a_tracked_m: fdw,
+                dw_a_branch_m: fdw,
+                branch_stable: true,
+                dw_b_end_m: w_b_end_at(fv) - wb0,
+            });
+            table.sort_by(|a, b| a.v_bar_v.total_cmp(&b.v_bar_v));
+        }
+        table
+    }
 }
 
 impl SceneOutput for BendingTest {
