@@ -138,44 +138,110 @@ pub fn branches(setup: &SceneSetup, opts: &BranchesOptions) -> Result<Branches, 
     let steps = opts.steps.max(8);
     let act = CardioidActuation::new(&setup.shell, &setup.actuators);
     let orthotropic = act.cone.is_orthotropic();
-    let (amps, v_star, v_double_star): (Vec<(f64, &'static str)>, _, _) = match &opts.amplitudes_v {
-        Some(list) => {
-            for &v in list {
-                if !(v.is_finite() && v > 0.0) {
-                    return Err(SceneError::InvalidOption {
-                        name: "amplitudes_v",
-                        value: v,
-                        reason: "must be > 0",
-                    });
-                }
-            }
-            (list.iter().map(|&v| (v, "given")).collect(), None, None)
-        }
-        None => {
-            let th = thresholds(&setup.shell, &setup.actuators, &opts.thresholds);
-            let vs = th.v_star.ok_or(SceneError::NoThreshold("V*"))?;
-            let vss = th.v_double_star.ok_or(SceneError::NoThreshold("V**"))?;
-            let high = if setup.amplitude_v > vss {
-                setup.amplitude_v
-            } else {
-                vss.max(1500.0) * 1.2
-            };
-            (
-                vec![
-                    (high, "above_v_double_star"),
-                    (0.5 * (vs + vss), "between_thresholds"),
-                    (0.5 * vs, "below_v_star"),
-                ],
-                Some(vs),
-                Some(vss),
-            )
-        }
-    };
+    let Amplitudes {
+        list: amps,
+        v_star,
+        v_double_star,
+    } = amplitudes(setup, opts)?;
     let mut points = Vec::new();
     let mut summaries = Vec::new();
     for (ai, &(v, regime)) in amps.iter().enumerate() {
-        // Branches by continuation of the sampled roots: each root joins the open branch
-        // nearest in θ (within 0.3 rad), else opens a new one.
+        let cycle = Cycle {
+            act: &act,
+            amplitude_v: v,
+            amplitude_index: ai,
+            steps,
+            orthotropic,
+        };
+        let (branches, max_eq, four) = cycle.branches(&mut points);
+        let (snaps, rotation_rad) = cycle.tracked_path(&mut points);
+        summaries.push(BranchesAmplitude {
+            amplitude_v: v,
+            regime,
+            max_equilibria: max_eq,
+            four_root_fraction: four as f64 / (steps + 1) as f64,
+            branches,
+            snaps,
+            rotation_rad,
+        });
+    }
+    Ok(Branches {
+        points,
+        summary: BranchesSummary {
+            scene: "branches",
+            theta_paper: THETA_PAPER_DESCRIPTION,
+            orthotropic,
+            v_star_v: v_star,
+            v_double_star_v: v_double_star,
+            steps,
+            amplitudes: summaries,
+        },
+    })
+}
+
+/// The amplitudes of the scene.
+struct Amplitudes {
+    /// Each amplitude, V, with its regime.
+    list: Vec<(f64, &'static str)>,
+    /// V̄* (tracking), V, when searched.
+    v_star: Option<f64>,
+    /// V̄** (root count), V, when searched.
+    v_double_star: Option<f64>,
+}
+
+/// The amplitudes of the scene with their regimes: those given, or one per regime placed
+/// from the thresholds (then V̄* and V̄** too).
+fn amplitudes(setup: &SceneSetup, opts: &BranchesOptions) -> Result<Amplitudes, SceneError> {
+    if let Some(list) = &opts.amplitudes_v {
+        for &v in list {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(SceneError::InvalidOption {
+                    name: "amplitudes_v",
+                    value: v,
+                    reason: "must be > 0",
+                });
+            }
+        }
+        return Ok(Amplitudes {
+            list: list.iter().map(|&v| (v, "given")).collect(),
+            v_star: None,
+            v_double_star: None,
+        });
+    }
+    let th = thresholds(&setup.shell, &setup.actuators, &opts.thresholds);
+    let vs = th.v_star.ok_or(SceneError::NoThreshold("V*"))?;
+    let vss = th.v_double_star.ok_or(SceneError::NoThreshold("V**"))?;
+    let high = if setup.amplitude_v > vss {
+        setup.amplitude_v
+    } else {
+        vss.max(1500.0) * 1.2
+    };
+    Ok(Amplitudes {
+        list: vec![
+            (high, "above_v_double_star"),
+            (0.5 * (vs + vss), "between_thresholds"),
+            (0.5 * vs, "below_v_star"),
+        ],
+        v_star: Some(vs),
+        v_double_star: Some(vss),
+    })
+}
+
+/// One cycle of the scene at one amplitude, sampled at `steps + 1` phases.
+struct Cycle<'a> {
+    act: &'a CardioidActuation,
+    amplitude_v: f64,
+    amplitude_index: usize,
+    steps: usize,
+    orthotropic: bool,
+}
+
+impl Cycle<'_> {
+    /// Every equilibrium branch, by continuation of the sampled roots: each root joins the
+    /// open branch nearest in θ (within 0.3 rad), else opens a new one. Pushes the points;
+    /// returns the branches, the most equilibria at one phase and the phases with four.
+    fn branches(&self, points: &mut Vec<BranchPoint>) -> (usize, usize, usize) {
+        let (act, v, steps) = (self.act, self.amplitude_v, self.steps);
         let mut open: Vec<(i64, f64)> = Vec::new();
         let mut next_id = 0i64;
         let (mut max_eq, mut four) = (0usize, 0usize);
@@ -210,11 +276,11 @@ pub fn branches(setup: &SceneSetup, opts: &BranchesOptions) -> Result<Branches, 
                 };
                 now.push((id, e.theta));
                 points.push(BranchPoint {
-                    amplitude_index: ai,
+                    amplitude_index: self.amplitude_index,
                     t_rad: t,
                     branch: id,
                     theta_rad: e.theta,
-                    theta_paper_rad: plotted(orthotropic, e.theta, e.phi),
+                    theta_paper_rad: plotted(self.orthotropic, e.theta, e.phi),
                     phi_rad: e.phi,
                     stable: e.stable,
                     d2u: e.d2u,
@@ -222,7 +288,13 @@ pub fn branches(setup: &SceneSetup, opts: &BranchesOptions) -> Result<Branches, 
             }
             open = now;
         }
-        // The tracked path from the global minimum at t = 0.
+        (next_id as usize, max_eq, four)
+    }
+
+    /// The tracked path from the global minimum at t = 0 (branch −1). Pushes the points;
+    /// returns the snaps (t, Δθ) and the rotation of the plotted angle.
+    fn tracked_path(&self, points: &mut Vec<BranchPoint>) -> (Vec<(f64, f64)>, f64) {
+        let (act, v, steps) = (self.act, self.amplitude_v, self.steps);
         let mut tr = QuasiStaticTracker::at_global_minimum(act.cone, act.kbar(v, 0.0));
         let mut snaps = Vec::new();
         let mut prev_phi: Option<f64> = None;
@@ -245,13 +317,17 @@ pub fn branches(setup: &SceneSetup, opts: &BranchesOptions) -> Result<Branches, 
             let phi = unwrap_axis(prev_phi, phi);
             prev_phi = Some(phi);
             // Unwrapped plotted angle: π − θ (orthotropic) or 2φ (unwrapped φ).
-            let p = if orthotropic { PI - theta } else { 2.0 * phi };
+            let p = if self.orthotropic {
+                PI - theta
+            } else {
+                2.0 * phi
+            };
             if i == 0 {
                 first = p;
             }
             last = p;
             points.push(BranchPoint {
-                amplitude_index: ai,
+                amplitude_index: self.amplitude_index,
                 t_rad: t,
                 branch: -1,
                 theta_rad: theta,
@@ -261,28 +337,8 @@ pub fn branches(setup: &SceneSetup, opts: &BranchesOptions) -> Result<Branches, 
                 d2u: e.d2u,
             });
         }
-        summaries.push(BranchesAmplitude {
-            amplitude_v: v,
-            regime,
-            max_equilibria: max_eq,
-            four_root_fraction: four as f64 / (steps + 1) as f64,
-            branches: next_id as usize,
-            snaps,
-            rotation_rad: last - first,
-        });
+        (snaps, last - first)
     }
-    Ok(Branches {
-        points,
-        summary: BranchesSummary {
-            scene: "branches",
-            theta_paper: THETA_PAPER_DESCRIPTION,
-            orthotropic,
-            v_star_v: v_star,
-            v_double_star_v: v_double_star,
-            steps,
-            amplitudes: summaries,
-        },
-    })
 }
 
 impl SceneOutput for Branches {
