@@ -4,15 +4,18 @@
 //! the figure: `precess::experiment::axis_series`). Bad input exits 2 naming the flag, or the
 //! file and line.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Args;
 use serde::Serialize;
 
 use precess::config::Config;
-use precess::experiment::axis_series::{fit_figure, parse_axis_csv};
-use precess::model::precession_fit::{FitParameter, PrecessionModel, fit_precession};
+use precess::experiment::axis_series::{AxisSeries, fit_figure, parse_axis_csv};
+use precess::model::ActuatorParams;
+use precess::model::precession_fit::{
+    FitParameter, PrecessionFit, PrecessionModel, fit_precession,
+};
 
 use super::{CliError, CliResult};
 
@@ -102,6 +105,34 @@ pub fn run(a: PrecessionArgs) -> CliResult {
              fitted",
         ));
     }
+    let model = load_model(&a)?;
+    let csv_name = a.csv.display().to_string();
+    let text = std::fs::read_to_string(&a.csv)
+        .map_err(|e| CliError::bad_input(format!("--csv {csv_name}: cannot read: {e}")))?;
+    let series =
+        parse_axis_csv(&text).map_err(|e| CliError::bad_input(format!("{csv_name}: {e}")))?;
+    let start = model.start();
+    let t0 = Instant::now();
+    let fit = fit_precession(&model, &start, &which, &series.t_phase_rad, &series.phi_rad)
+        .map_err(|e| CliError::bad_input(format!("{csv_name}: {e}")))?;
+    let elapsed_ms = t0.elapsed().as_secs_f64() * 1e3;
+    if let Some(path) = &a.figure {
+        write_figure(path, &a, &series, &fit)?;
+    }
+    if let Some(out) = &a.write {
+        write_fitted_config(out, &a, &which, &fit, &model.actuators)?;
+    }
+    if a.json {
+        print_json(&a, &which, &series, &fit, elapsed_ms);
+    } else {
+        print_text(&a, &which, &series, &fit, elapsed_ms);
+    }
+    Ok(())
+}
+
+/// The model the fit starts from: `--config`'s shell and actuators (or the embedded
+/// prototype's) at `--amplitude`.
+fn load_model(a: &PrecessionArgs) -> Result<PrecessionModel, CliError> {
     let cfg = match &a.config {
         Some(p) => Config::load_for_model(p).map_err(|e| CliError::bad_input(e.to_string()))?,
         None => Config::load_embedded_default().map_err(|e| CliError::failure(e.to_string()))?,
@@ -116,121 +147,143 @@ pub fn run(a: PrecessionArgs) -> CliResult {
     let actuators = cfg
         .actuator_params()
         .map_err(|e| CliError::bad_input(format!("{origin}: {e}")))?;
-    let csv_name = a.csv.display().to_string();
-    let text = std::fs::read_to_string(&a.csv)
-        .map_err(|e| CliError::bad_input(format!("--csv {csv_name}: cannot read: {e}")))?;
-    let series =
-        parse_axis_csv(&text).map_err(|e| CliError::bad_input(format!("{csv_name}: {e}")))?;
-    let model = PrecessionModel {
+    Ok(PrecessionModel {
         shell,
         actuators,
         amplitude_v: a.amplitude,
-    };
-    let start = model.start();
-    let t0 = Instant::now();
-    let fit = fit_precession(&model, &start, &which, &series.t_phase_rad, &series.phi_rad)
-        .map_err(|e| CliError::bad_input(format!("{csv_name}: {e}")))?;
-    let elapsed_ms = t0.elapsed().as_secs_f64() * 1e3;
-    if let Some(path) = &a.figure {
-        let title = format!(
-            "identify precession at {} V: rms residual {:.2} mrad",
-            a.amplitude,
-            fit.rms_rad * 1e3
-        );
-        let svg = fit_figure(&series, &fit.model_phi_rad, &fit.residuals_rad, &title)
-            .map_err(|e| CliError::failure(format!("--figure: {e}")))?;
-        std::fs::write(path, svg)
-            .map_err(|e| CliError::failure(format!("--figure {}: {e}", path.display())))?;
-        eprintln!("wrote {}", path.display());
-    }
-    if let Some(out) = &a.write {
-        let mut shell_keys = Vec::new();
-        let mut actuator_keys = Vec::new();
-        for p in &which {
-            match p {
-                FitParameter::Alpha => shell_keys.push(("alpha", fit.values.alpha)),
-                FitParameter::D13 => shell_keys.push(("d13", fit.values.d13)),
-                FitParameter::D23 => shell_keys.push(("d23", fit.values.d23)),
-                FitParameter::ChiScale => {
-                    actuator_keys.push((
-                        "chi1_per_v_m",
-                        actuators.chi1_per_v_m * fit.values.chi_scale,
-                    ));
-                    actuator_keys.push((
-                        "chi2_per_v_m",
-                        actuators.chi2_per_v_m * fit.values.chi_scale,
-                    ));
-                }
-                FitParameter::PhaseOffset => {}
-            }
-        }
-        super::identify::write_config_with(
-            a.config.as_deref(),
-            out,
-            &shell_keys,
-            &actuator_keys,
-            "identify precession",
-        )?;
-    }
-    if a.json {
-        let mut fitted = serde_json::Map::new();
-        for p in &fit.fitted {
-            fitted.insert(
-                p.name.to_owned(),
-                serde_json::to_value(ParamJson {
-                    value: p.value,
-                    sigma: p.sigma,
-                    start: p.start,
-                })
-                .expect("serialisable"),
-            );
-        }
-        let mut fixed = serde_json::Map::new();
-        for p in FitParameter::ALL.iter().filter(|p| !which.contains(p)) {
-            fixed.insert(p.name().to_owned(), fit.values.get(*p).into());
-        }
-        let j = PrecessionJson {
-            amplitude_v: a.amplitude,
-            samples: series.t_phase_rad.len(),
-            fitted,
-            fixed,
-            rms_residual_rad: fit.rms_rad,
-            max_abs_residual_rad: fit.max_abs_residual_rad,
-            iterations: fit.iterations,
-            converged: fit.converged,
-            correlation: fit.correlation.clone(),
-            elapsed_ms,
-            residuals_rad: fit.residuals_rad.clone(),
-        };
-        println!("{}", serde_json::to_string(&j).expect("serialisable"));
-    } else {
-        println!(
-            "{} samples at {} V: {} iterations ({}), rms residual {:.4e} rad, max {:.4e} rad, {:.0} ms",
-            series.t_phase_rad.len(),
-            a.amplitude,
-            fit.iterations,
-            if fit.converged {
-                "converged"
-            } else {
-                "iteration limit"
-            },
-            fit.rms_rad,
-            fit.max_abs_residual_rad,
-            elapsed_ms
-        );
-        for p in &fit.fitted {
-            println!(
-                "  {:<13} = {:>12.6} ± {:.6}   (start {})",
-                p.name, p.value, p.sigma, p.start
-            );
-        }
-        for p in FitParameter::ALL.iter().filter(|p| !which.contains(p)) {
-            println!(
-                "  {:<13} = {:>12.6}   (fixed)",
-                p.name(),
-                fit.values.get(*p)
-            );
-        }
-    }
+    })
+}
+
+/// `--figure`: the data against the fitted model, and the residuals.
+fn write_figure(
+    path: &Path,
+    a: &PrecessionArgs,
+    series: &AxisSeries,
+    fit: &PrecessionFit,
+) -> CliResult {
+    let title = format!(
+        "identify precession at {} V: rms residual {:.2} mrad",
+        a.amplitude,
+        fit.rms_rad * 1e3
+    );
+    let svg = fit_figure(series, &fit.model_phi_rad, &fit.residuals_rad, &title)
+        .map_err(|e| CliError::failure(format!("--figure: {e}")))?;
+    std::fs::write(path, svg)
+        .map_err(|e| CliError::failure(format!("--figure {}: {e}", path.display())))?;
+    eprintln!("wrote {}", path.display());
     Ok(())
+}
+
+/// `--write`: a config that includes `--config` and sets the fitted keys.
+fn write_fitted_config(
+    out: &Path,
+    a: &PrecessionArgs,
+    which: &[FitParameter],
+    fit: &PrecessionFit,
+    actuators: &ActuatorParams,
+) -> CliResult {
+    let mut shell_keys = Vec::new();
+    let mut actuator_keys = Vec::new();
+    for p in which {
+        match p {
+            FitParameter::Alpha => shell_keys.push(("alpha", fit.values.alpha)),
+            FitParameter::D13 => shell_keys.push(("d13", fit.values.d13)),
+            FitParameter::D23 => shell_keys.push(("d23", fit.values.d23)),
+            FitParameter::ChiScale => {
+                actuator_keys.push((
+                    "chi1_per_v_m",
+                    actuators.chi1_per_v_m * fit.values.chi_scale,
+                ));
+                actuator_keys.push((
+                    "chi2_per_v_m",
+                    actuators.chi2_per_v_m * fit.values.chi_scale,
+                ));
+            }
+            FitParameter::PhaseOffset => {}
+        }
+    }
+    super::identify::write_config_with(
+        a.config.as_deref(),
+        out,
+        &shell_keys,
+        &actuator_keys,
+        "identify precession",
+    )
+}
+
+/// `--json`: the fit as one object on stdout.
+fn print_json(
+    a: &PrecessionArgs,
+    which: &[FitParameter],
+    series: &AxisSeries,
+    fit: &PrecessionFit,
+    elapsed_ms: f64,
+) {
+    let mut fitted = serde_json::Map::new();
+    for p in &fit.fitted {
+        fitted.insert(
+            p.name.to_owned(),
+            serde_json::to_value(ParamJson {
+                value: p.value,
+                sigma: p.sigma,
+                start: p.start,
+            })
+            .expect("serialisable"),
+        );
+    }
+    let mut fixed = serde_json::Map::new();
+    for p in FitParameter::ALL.iter().filter(|p| !which.contains(p)) {
+        fixed.insert(p.name().to_owned(), fit.values.get(*p).into());
+    }
+    let j = PrecessionJson {
+        amplitude_v: a.amplitude,
+        samples: series.t_phase_rad.len(),
+        fitted,
+        fixed,
+        rms_residual_rad: fit.rms_rad,
+        max_abs_residual_rad: fit.max_abs_residual_rad,
+        iterations: fit.iterations,
+        converged: fit.converged,
+        correlation: fit.correlation.clone(),
+        elapsed_ms,
+        residuals_rad: fit.residuals_rad.clone(),
+    };
+    println!("{}", serde_json::to_string(&j).expect("serialisable"));
+}
+
+/// The fit as text on stdout: one line for the fit, one per parameter.
+fn print_text(
+    a: &PrecessionArgs,
+    which: &[FitParameter],
+    series: &AxisSeries,
+    fit: &PrecessionFit,
+    elapsed_ms: f64,
+) {
+    println!(
+        "{} samples at {} V: {} iterations ({}), rms residual {:.4e} rad, max {:.4e} rad, {:.0} ms",
+        series.t_phase_rad.len(),
+        a.amplitude,
+        fit.iterations,
+        if fit.converged {
+            "converged"
+        } else {
+            "iteration limit"
+        },
+        fit.rms_rad,
+        fit.max_abs_residual_rad,
+        elapsed_ms
+    );
+    for p in &fit.fitted {
+        println!(
+            "  {:<13} = {:>12.6} ± {:.6}   (start {})",
+            p.name, p.value, p.sigma, p.start
+        );
+    }
+    for p in FitParameter::ALL.iter().filter(|p| !which.contains(p)) {
+        println!(
+            "  {:<13} = {:>12.6}   (fixed)",
+            p.name(),
+            fit.values.get(*p)
+        );
+    }
 }
