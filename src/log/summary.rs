@@ -545,6 +545,31 @@ const MAX_FAULT_LINES: usize = 10;
 
 impl fmt::Display for RunSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.fmt_run(f)?;
+        self.fmt_timing(f)?;
+        self.fmt_events(f)?;
+        self.fmt_log_and_live(f)?;
+        if let Some(s) = &self.servo {
+            fmt_servo(f, s)?;
+        }
+        if self.undecodable > 0 {
+            writeln!(f, "undecodable  {} messages", self.undecodable)?;
+        }
+        match (self.last_out_v, self.last_command_t_s) {
+            (Some([a, b, c]), t) => writeln!(
+                f,
+                "last output  [{a:.3}, {b:.3}, {c:.3}] V{}",
+                t.map(|t| format!(" at t = {t:.6} s")).unwrap_or_default()
+            ),
+            (None, _) => writeln!(f, "last output  (no /actuation/command)"),
+        }
+    }
+}
+
+impl RunSummary {
+    /// The text report's head: the file, whether it is complete, the run and its config, the
+    /// messages per topic.
+    fn fmt_run(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "run log      {}", self.path.display())?;
         if self.truncated {
             writeln!(
@@ -587,6 +612,12 @@ impl fmt::Display for RunSummary {
         for (topic, n) in &self.message_counts {
             writeln!(f, "  {topic:<22} {n}")?;
         }
+        Ok(())
+    }
+
+    /// The loop's timing and the safety chain's work: lateness, work, overruns, clamped and
+    /// slew-limited ticks, snaps.
+    fn fmt_timing(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         fmt_percentiles(f, "lateness", &self.lateness_us)?;
         fmt_percentiles(f, "work", &self.work_us)?;
         writeln!(f, "overruns     {}", self.overruns)?;
@@ -595,14 +626,13 @@ impl fmt::Display for RunSummary {
             "clamped      {:?} ticks per channel; slew-limited {:?}",
             self.clamped_ticks, self.slew_limited_ticks
         )?;
-        writeln!(f, "snaps        {}", self.snaps)?;
+        writeln!(f, "snaps        {}", self.snaps)
+    }
+
+    /// Events, faults (the first [`MAX_FAULT_LINES`]), recoveries and dropped records.
+    fn fmt_events(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if !self.events.is_empty() {
-            let list: Vec<String> = self
-                .events
-                .iter()
-                .map(|(k, n)| format!("{k} {n}"))
-                .collect();
-            writeln!(f, "events       {}", list.join(", "))?;
+            writeln!(f, "events       {}", counts_text(&self.events))?;
         }
         if self.faults.is_empty() {
             writeln!(f, "faults       none")?;
@@ -626,14 +656,13 @@ impl fmt::Display for RunSummary {
                 self.recoveries
             )?;
         }
-        writeln!(f, "dropped      {} records", self.dropped_records)?;
+        writeln!(f, "dropped      {} records", self.dropped_records)
+    }
+
+    /// The `/log` lines by level, the live view's statistics and a failure of the log.
+    fn fmt_log_and_live(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if !self.log_levels.is_empty() {
-            let list: Vec<String> = self
-                .log_levels
-                .iter()
-                .map(|(k, n)| format!("{k} {n}"))
-                .collect();
-            writeln!(f, "log lines    {}", list.join(", "))?;
+            writeln!(f, "log lines    {}", counts_text(&self.log_levels))?;
         }
         if let Some(live) = &self.live {
             let get = |k: &str| live.get(k).copied().unwrap_or(0);
@@ -655,37 +684,35 @@ impl fmt::Display for RunSummary {
                 lf.t_s, lf.detail, self.records_lost
             )?;
         }
-        if let Some(s) = &self.servo {
-            let deg = |r: f64| r.to_degrees();
-            writeln!(
-                f,
-                "servo        |error| p50 {:.4}°  p95 {:.4}°  p99 {:.4}°  max {:.4}°  rms {:.4}° \
-                 ({} of {} ticks measured, {} samples)",
-                deg(s.error_p50_rad),
-                deg(s.error_p95_rad),
-                deg(s.error_p99_rad),
-                deg(s.error_max_rad),
-                deg(s.error_rms_rad),
-                s.measured_ticks,
-                s.ticks,
-                s.samples
-            )?;
-            writeln!(
-                f,
-                "             {} outliers, {} snaps detected, feedback lost {} ticks, band hold {} ticks",
-                s.outliers, s.snaps, s.feedback_lost_ticks, s.band_hold_ticks
-            )?;
-        }
-        if self.undecodable > 0 {
-            writeln!(f, "undecodable  {} messages", self.undecodable)?;
-        }
-        match (self.last_out_v, self.last_command_t_s) {
-            (Some([a, b, c]), t) => writeln!(
-                f,
-                "last output  [{a:.3}, {b:.3}, {c:.3}] V{}",
-                t.map(|t| format!(" at t = {t:.6} s")).unwrap_or_default()
-            ),
-            (None, _) => writeln!(f, "last output  (no /actuation/command)"),
-        }
+        Ok(())
     }
+}
+
+/// `name n, name n, …` of a count per name.
+fn counts_text<N: fmt::Display>(counts: &BTreeMap<String, N>) -> String {
+    let list: Vec<String> = counts.iter().map(|(k, n)| format!("{k} {n}")).collect();
+    list.join(", ")
+}
+
+/// The servo's line pair: the error's percentiles, then outliers, snaps and feedback.
+fn fmt_servo(f: &mut fmt::Formatter<'_>, s: &ServoSummary) -> fmt::Result {
+    let deg = |r: f64| r.to_degrees();
+    writeln!(
+        f,
+        "servo        |error| p50 {:.4}°  p95 {:.4}°  p99 {:.4}°  max {:.4}°  rms {:.4}° \
+         ({} of {} ticks measured, {} samples)",
+        deg(s.error_p50_rad),
+        deg(s.error_p95_rad),
+        deg(s.error_p99_rad),
+        deg(s.error_max_rad),
+        deg(s.error_rms_rad),
+        s.measured_ticks,
+        s.ticks,
+        s.samples
+    )?;
+    writeln!(
+        f,
+        "             {} outliers, {} snaps detected, feedback lost {} ticks, band hold {} ticks",
+        s.outliers, s.snaps, s.feedback_lost_ticks, s.band_hold_ticks
+    )
 }
