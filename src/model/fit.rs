@@ -192,11 +192,30 @@ pub fn levenberg_marquardt<E: std::fmt::Display>(
             break;
         }
     }
-    // Covariance from the Jacobian at the solution. Identifiability: the smallest eigenvalue
-    // of JᵀJ scaled to unit diagonal (the correlation form) must not vanish; its eigenvector
-    // names the parameter that cannot be told apart.
     let j = jacobian(&mut f, &x, h, m).map_err(|c| FitError::NotIdentifiable(name(c)))?;
-    let jtj = j.transpose() * &j;
+    let (sigma, correlation) = uncertainty(&(j.transpose() * &j), s, m, name)?;
+    Ok(LmResult {
+        x,
+        sigma,
+        correlation,
+        residuals: r,
+        cost: s,
+        iterations,
+        converged,
+    })
+}
+
+/// The standard uncertainty of each parameter and their correlations at the solution, from
+/// JᵀJ there and the cost `s` of `m` residuals (σ² = s/(m − n)). Identifiability: the
+/// smallest eigenvalue of JᵀJ scaled to unit diagonal (the correlation form) must not
+/// vanish; its eigenvector names (by `name`) the parameter that cannot be told apart.
+fn uncertainty(
+    jtj: &DMatrix<f64>,
+    s: f64,
+    m: usize,
+    name: impl Fn(usize) -> String,
+) -> Result<(Vec<f64>, Vec<Vec<f64>>), FitError> {
+    let n = jtj.nrows();
     let d: Vec<f64> = (0..n).map(|c| jtj[(c, c)].sqrt()).collect();
     if let Some(c) = (0..n).find(|&c| !(d[c] > 0.0 && d[c].is_finite())) {
         return Err(FitError::NotIdentifiable(name(c)));
@@ -230,15 +249,7 @@ pub fn levenberg_marquardt<E: std::fmt::Display>(
                 .collect()
         })
         .collect();
-    Ok(LmResult {
-        x,
-        sigma,
-        correlation,
-        residuals: r,
-        cost: s,
-        iterations,
-        converged,
-    })
+    Ok((sigma, correlation))
 }
 
 #[cfg(test)]
