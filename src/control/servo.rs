@@ -145,13 +145,6 @@ pub struct ServoReport {
     pub model_bands: Vec<(f64, f64)>,
 }
 
-/// The feedforward law in use.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Ff {
-    Model,
-    Paper,
-}
-
 /// Side of a band.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Side {
@@ -165,7 +158,8 @@ pub struct Servo {
     table: InverseTable,
     /// Phases of the folds at each model band's lower and upper edge.
     folds: [(f64, f64); MAX_BANDS],
-    ff: Ff,
+    /// The feedforward law in use.
+    feedforward: FeedforwardKind,
     feedback: bool,
     reference: Reference,
     shaper: Shaper,
@@ -273,10 +267,7 @@ impl Servo {
         let dynamic = plan.dynamic;
         Ok(Self {
             folds,
-            ff: match s.feedforward {
-                FeedforwardKind::Model => Ff::Model,
-                FeedforwardKind::Paper => Ff::Paper,
-            },
+            feedforward: s.feedforward,
             feedback: s.feedback,
             reference,
             shaper: Shaper::new(limits, dt_s, phi_start),
@@ -381,17 +372,17 @@ impl Servo {
     /// The feedforward phase of axis `phi` and dφ/dt there (in a model band: Err).
     #[inline]
     fn ff_phase(&self, phi: f64) -> Result<(f64, f64), Band> {
-        match self.ff {
-            Ff::Paper => Ok((2.0 * phi, 0.5)),
-            Ff::Model => self.table.phase_of(phi).map_err(|u| u.band),
+        match self.feedforward {
+            FeedforwardKind::Paper => Ok((2.0 * phi, 0.5)),
+            FeedforwardKind::Model => self.table.phase_of(phi).map_err(|u| u.band),
         }
     }
 
     /// The model's axis for an applied phase (nearest `near`).
     fn model_phi(&self, t: f64, near: f64) -> f64 {
-        match self.ff {
-            Ff::Paper => 0.5 * t,
-            Ff::Model => self.table.phi_of(t, near),
+        match self.feedforward {
+            FeedforwardKind::Paper => 0.5 * t,
+            FeedforwardKind::Model => self.table.phi_of(t, near),
         }
     }
 
