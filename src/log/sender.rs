@@ -8,9 +8,10 @@ use crossbeam_queue::ArrayQueue;
 
 use super::record::Record;
 
-/// State shared by the senders and the writer thread.
+/// The log queue and its state, shared by the senders and the writer thread: the records
+/// in flight, the drop count, the stop/closed/failed flags and the flush handshake.
 #[derive(Debug)]
-pub(crate) struct Shared {
+pub(crate) struct QueueState {
     /// The bounded lock-free queue tick → writer.
     pub(crate) queue: ArrayQueue<Record>,
     /// Records refused because the queue was full (or the writer had stopped).
@@ -27,7 +28,7 @@ pub(crate) struct Shared {
     pub(crate) flush_done: AtomicU64,
 }
 
-impl Shared {
+impl QueueState {
     pub(crate) fn new(capacity: usize) -> Self {
         Self {
             queue: ArrayQueue::new(capacity),
@@ -49,11 +50,11 @@ impl Shared {
 /// [`LogWriter::finish`](super::LogWriter::finish).
 #[derive(Debug, Clone)]
 pub struct LogSender {
-    shared: Arc<Shared>,
+    shared: Arc<QueueState>,
 }
 
 impl LogSender {
-    pub(crate) fn new(shared: Arc<Shared>) -> Self {
+    pub(crate) fn new(shared: Arc<QueueState>) -> Self {
         Self { shared }
     }
 
@@ -154,7 +155,7 @@ mod tests {
 
     #[test]
     fn full_queue_drops_and_counts_without_blocking() {
-        let shared = Arc::new(Shared::new(4));
+        let shared = Arc::new(QueueState::new(4));
         let sender = LogSender::new(shared.clone());
         let other = sender.clone();
         let start = Instant::now();
@@ -183,7 +184,7 @@ mod tests {
 
     #[test]
     fn send_after_close_is_counted() {
-        let shared = Arc::new(Shared::new(4));
+        let shared = Arc::new(QueueState::new(4));
         let sender = LogSender::new(shared.clone());
         shared.closed.store(true, Ordering::Release);
         assert!(!sender.send(timing(0)));

@@ -22,7 +22,7 @@ use super::messages::{
 use super::options::{CONFIG_METADATA_NAME, LogOptions, LogStats};
 use super::record::{EventDetail, EventRecord, FaultReason, Record};
 use super::scene::SceneUpdate;
-use super::sender::{LogSender, Shared};
+use super::sender::{LogSender, QueueState};
 use super::sink::LogFile;
 
 /// Owner of the writer thread of one MCAP run log.
@@ -33,7 +33,7 @@ use super::sink::LogFile;
 /// errors are then lost, so always call `finish` on normal and error exits.
 #[derive(Debug)]
 pub struct LogWriter {
-    shared: Arc<Shared>,
+    shared: Arc<QueueState>,
     thread: Option<JoinHandle<Result<LogStats, LogError>>>,
     path: PathBuf,
     has_disk_reserve: bool,
@@ -64,7 +64,7 @@ impl LogWriter {
         let has_disk_reserve = state.mcap_sink_has_reserve;
         let pending_metadata = PendingMetadata::default();
         state.pending_metadata = pending_metadata.clone();
-        let shared = Arc::new(Shared::new(options.queue_capacity));
+        let shared = Arc::new(QueueState::new(options.queue_capacity));
         let thread_shared = shared.clone();
         let flush_interval = options.flush_interval;
         let thread = std::thread::Builder::new()
@@ -482,7 +482,7 @@ impl FileState {
 
     /// After a write: an error, or a full disk (the write itself succeeded on the released
     /// reserve), puts the writer in its failure mode.
-    fn check(&mut self, result: Result<(), LogError>, shared: &Shared) {
+    fn check(&mut self, result: Result<(), LogError>, shared: &QueueState) {
         match result {
             Err(e) => self.fail(e, shared),
             Ok(()) if self.disk_full.load(Ordering::Acquire) => {
@@ -498,7 +498,7 @@ impl FileState {
     /// The failure mode: the senders are told (`failed`, and `closed` so that nothing waits
     /// for the queue), nothing more is written but the fault itself — where the file can still
     /// take it — and, at the stop, the count of records lost and the summary section.
-    fn fail(&mut self, cause: LogError, shared: &Shared) {
+    fn fail(&mut self, cause: LogError, shared: &QueueState) {
         if self.failure.is_some() {
             return;
         }
@@ -534,7 +534,7 @@ impl FileState {
 
     /// Finishes a failed file as far as it goes and returns the error for
     /// [`LogWriter::finish`].
-    fn finish_failed(mut self, f: Failure, shared: &Shared) -> LogError {
+    fn finish_failed(mut self, f: Failure, shared: &QueueState) -> LogError {
         let records_lost = f.drained
             + shared
                 .dropped
@@ -604,7 +604,7 @@ const BATCH: usize = 1024;
 /// The writer thread's loop.
 fn run(
     mut state: FileState,
-    shared: &Shared,
+    shared: &QueueState,
     flush_interval: Duration,
 ) -> Result<LogStats, LogError> {
     let mut last_flush = Instant::now();
