@@ -14,12 +14,14 @@ use std::f64::consts::{PI, TAU};
 use std::path::Path;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::svg::{draw_legend, line_key};
 use super::sweep::{RunResult, SweepError, rate_text};
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 const FONT: &str = "sans-serif";
 const PALETTE: [RGBColor; 6] = [
@@ -75,6 +77,55 @@ fn error_text<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
 
+/// The frame of a 2-D line figure: its caption, margin and label areas, and the axes'
+/// descriptions (with units).
+struct Frame<'t> {
+    caption: &'t str,
+    caption_px: u32,
+    margin_px: u32,
+    x_label_px: u32,
+    y_label_px: u32,
+    x_desc: &'t str,
+    y_desc: &'t str,
+}
+
+impl Frame<'_> {
+    /// The frame of most figures: an 18 px caption, a 12 px margin, 45 px under the x axis
+    /// and 60 px left of the y axis (caption and descriptions to be given).
+    const STANDARD: Frame<'static> = Frame {
+        caption: "",
+        caption_px: 18,
+        margin_px: 12,
+        x_label_px: 45,
+        y_label_px: 60,
+        x_desc: "",
+        y_desc: "",
+    };
+
+    /// The chart of `x` × `y` on `area`, caption and mesh drawn.
+    fn chart<'a, 'b>(
+        &self,
+        area: &'a Area<'b>,
+        x: std::ops::Range<f64>,
+        y: std::ops::Range<f64>,
+    ) -> Result<Chart<'a, 'b>, String> {
+        let mut chart = ChartBuilder::on(area)
+            .caption(self.caption, (FONT, self.caption_px))
+            .margin(self.margin_px)
+            .x_label_area_size(self.x_label_px)
+            .y_label_area_size(self.y_label_px)
+            .build_cartesian_2d(x, y)
+            .map_err(error_text)?;
+        chart
+            .configure_mesh()
+            .x_desc(self.x_desc)
+            .y_desc(self.y_desc)
+            .draw()
+            .map_err(error_text)?;
+        Ok(chart)
+    }
+}
+
 /// θ(t) of every run (x = actuation phase, so rates overlay), snap-throughs marked.
 pub fn theta_vs_phase(path: &Path, runs: &[&RunResult], title: &str) -> Result<(), SweepError> {
     with_root(path, (960, 540), |root| {
@@ -82,19 +133,14 @@ pub fn theta_vs_phase(path: &Path, runs: &[&RunResult], title: &str) -> Result<(
         let ys = runs.iter().flat_map(|r| r.trace.theta_rad.iter().copied());
         let (x0, x1) = finite_range(xs, 0.01);
         let (y0, y1) = finite_range(ys, 0.05);
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 20))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(error_text)?;
-        chart
-            .configure_mesh()
-            .x_desc("actuation phase t (rad)")
-            .y_desc("θ unwrapped (rad)")
-            .draw()
-            .map_err(error_text)?;
+        let mut chart = Frame {
+            caption: title,
+            caption_px: 20,
+            x_desc: "actuation phase t (rad)",
+            y_desc: "θ unwrapped (rad)",
+            ..Frame::STANDARD
+        }
+        .chart(root, x0..x1, y0..y1)?;
         for (i, r) in runs.iter().enumerate() {
             let c = color(i);
             let pts: Vec<(f64, f64)> = r
@@ -153,27 +199,19 @@ pub fn voltages(path: &Path, run: &RunResult) -> Result<(), SweepError> {
     with_root(path, (960, 420), |root| {
         let t = &run.trace;
         let (x0, x1) = finite_range(t.phase_rad.iter().copied(), 0.01);
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                format!(
-                    "Cardioid voltages (eq:cardioids) of {}: {} , V̄ = {:.0} V, ramps included",
-                    run.name,
-                    rate_text(run.rate_rad_per_s),
-                    run.amplitude_v
-                ),
-                (FONT, 18),
-            )
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, -50.0..(run.amplitude_v * 1.08).max(100.0))
-            .map_err(error_text)?;
-        chart
-            .configure_mesh()
-            .x_desc("actuation phase t (rad)")
-            .y_desc("output voltage (V)")
-            .draw()
-            .map_err(error_text)?;
+        let caption = format!(
+            "Cardioid voltages (eq:cardioids) of {}: {} , V̄ = {:.0} V, ramps included",
+            run.name,
+            rate_text(run.rate_rad_per_s),
+            run.amplitude_v
+        );
+        let mut chart = Frame {
+            caption: &caption,
+            x_desc: "actuation phase t (rad)",
+            y_desc: "output voltage (V)",
+            ..Frame::STANDARD
+        }
+        .chart(root, x0..x1, -50.0..(run.amplitude_v * 1.08).max(100.0))?;
         for ch in 0..3 {
             let c = color(ch);
             let pts: Vec<(f64, f64)> = t
@@ -277,19 +315,16 @@ pub fn curvature_loci(path: &Path, runs: &[&RunResult]) -> Result<(), SweepError
         // View along (1, 1, 0): deviatoric coordinates ((k11 − k22)/2, k12).
         let dev = |k: &[f64; 3]| (0.5 * (k[0] - k[1]), 0.5 * k[2]);
         let half = 0.5 * kmax;
-        let mut chart = ChartBuilder::on(&right)
-            .caption("view along the cone axis (1, 1, 0)", (FONT, 17))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(-half..half, -half..half)
-            .map_err(error_text)?;
-        chart
-            .configure_mesh()
-            .x_desc("(k11 − k22)/2 (1/m)")
-            .y_desc("k12 (1/m)")
-            .draw()
-            .map_err(error_text)?;
+        let mut chart = Frame {
+            caption: "view along the cone axis (1, 1, 0)",
+            caption_px: 17,
+            margin_px: 10,
+            x_label_px: 40,
+            y_label_px: 50,
+            x_desc: "(k11 − k22)/2 (1/m)",
+            y_desc: "k12 (1/m)",
+        }
+        .chart(&right, -half..half, -half..half)?;
         for (i, r) in runs.iter().enumerate() {
             let c = color(i);
             let k: Vec<_> = finite_points(&r.trace.k_voigt, dev);
@@ -332,22 +367,13 @@ pub fn rotation_vs_amplitude(
     markers: &[Marker<'_>],
 ) -> Result<(), SweepError> {
     with_root(path, (960, 540), |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                "Total rotation of θ over one cycle against the amplitude: the three regimes",
-                (FONT, 18),
-            )
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..1550.0, -0.05..1.25)
-            .map_err(error_text)?;
-        chart
-            .configure_mesh()
-            .x_desc("amplitude V̄ (V)")
-            .y_desc("|θ(2π) − θ(0)| / 2π")
-            .draw()
-            .map_err(error_text)?;
+        let mut chart = Frame {
+            caption: "Total rotation of θ over one cycle against the amplitude: the three regimes",
+            x_desc: "amplitude V̄ (V)",
+            y_desc: "|θ(2π) − θ(0)| / 2π",
+            ..Frame::STANDARD
+        }
+        .chart(root, 0.0..1550.0, -0.05..1.25)?;
         let turns = |r: f64| r.abs() / TAU;
         chart
             .draw_series(LineSeries::new(
@@ -418,22 +444,13 @@ pub fn regimes(path: &Path, traces: &[TrackedTrace]) -> Result<(), SweepError> {
     with_root(path, (960, 540), |root| {
         let ys = traces.iter().flat_map(|t| t.points.iter().map(|p| p.1));
         let (y0, y1) = finite_range(ys, 0.05);
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                "θ(t) over one cycle from the global minimum at t = 0 (quasi-static tracker)",
-                (FONT, 18),
-            )
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..TAU, y0..y1)
-            .map_err(error_text)?;
-        chart
-            .configure_mesh()
-            .x_desc("actuation phase t (rad)")
-            .y_desc("θ unwrapped (rad)")
-            .draw()
-            .map_err(error_text)?;
+        let mut chart = Frame {
+            caption: "θ(t) over one cycle from the global minimum at t = 0 (quasi-static tracker)",
+            x_desc: "actuation phase t (rad)",
+            y_desc: "θ unwrapped (rad)",
+            ..Frame::STANDARD
+        }
+        .chart(root, 0.0..TAU, y0..y1)?;
         for (i, t) in traces.iter().enumerate() {
             let c = color(i);
             chart
@@ -469,22 +486,14 @@ pub fn dynamic_vs_quasi_static(path: &Path, runs: &[&RunResult]) -> Result<(), S
         let ys = series.iter().flat_map(|(_, d)| d.iter().map(|p| p[1]));
         let (x0, x1) = finite_range(xs, 0.01);
         let (y0, y1) = finite_range(ys, 0.1);
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                "θ_dynamic − θ_quasi-static (same run, same ticks)",
-                (FONT, 18),
-            )
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(80)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(error_text)?;
-        chart
-            .configure_mesh()
-            .x_desc("actuation phase t (rad)")
-            .y_desc("Δθ (rad)")
-            .draw()
-            .map_err(error_text)?;
+        let mut chart = Frame {
+            caption: "θ_dynamic − θ_quasi-static (same run, same ticks)",
+            y_label_px: 80,
+            x_desc: "actuation phase t (rad)",
+            y_desc: "Δθ (rad)",
+            ..Frame::STANDARD
+        }
+        .chart(root, x0..x1, y0..y1)?;
         for (i, (r, d)) in series.iter().enumerate() {
             let c = color(i);
             chart
