@@ -85,6 +85,15 @@ pub enum BenchError {
     BadOption(String),
 }
 
+/// The loops the bench compares, in the order of its tables: open loop, feedforward,
+/// feedback with the ideal sensor, feedback with the camera.
+pub const LOOPS: [(Mode, SensorKind); 4] = [
+    (Mode::OpenLoop, SensorKind::None),
+    (Mode::Feedforward, SensorKind::None),
+    (Mode::Feedback, SensorKind::Ideal),
+    (Mode::Feedback, SensorKind::Camera),
+];
+
 /// Every case of the matrix.
 pub fn matrix() -> Vec<Case> {
     let mut tests: Vec<Test> = STEP_DEG.iter().map(|&d| Test::Step { deg: d }).collect();
@@ -93,12 +102,7 @@ pub fn matrix() -> Vec<Case> {
     let mut cases = Vec::new();
     for shape in [ShapeKind::Cardioid, ShapeKind::Window] {
         for plant in PlantKind::ALL {
-            for (mode, sensor) in [
-                (Mode::OpenLoop, SensorKind::None),
-                (Mode::Feedforward, SensorKind::None),
-                (Mode::Feedback, SensorKind::Ideal),
-                (Mode::Feedback, SensorKind::Camera),
-            ] {
+            for (mode, sensor) in LOOPS {
                 for &test in &tests {
                     cases.push(Case {
                         shape,

@@ -9,7 +9,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::case::{CaseResult, Mode, PlantKind, SensorKind, ShapeKind, Test};
-use super::{BenchError, BenchOutcome, HOLD_DEG, STEP_DEG, TRACK_DIVISORS};
+use super::{BenchError, BenchOutcome, HOLD_DEG, LOOPS, STEP_DEG, TRACK_DIVISORS};
 use crate::actuation::Shape;
 use crate::config::Config;
 use crate::control::{InverseTable, Law, ShapeThresholds, shape_thresholds};
@@ -586,16 +586,8 @@ fn md_holds(w: &mut String, r: &[CaseResult], shape: ShapeKind) {
         super::case::HOLD_SETTLE_S
     );
     for plant in PlantKind::ALL {
-        let h = |m, s| format!("{:.4}°", hold_rms(r, shape, plant, m, s));
-        let _ = writeln!(
-            w,
-            "| {} | {} | {} | {} | {} |",
-            plant.label(),
-            h(Mode::OpenLoop, SensorKind::None),
-            h(Mode::Feedforward, SensorKind::None),
-            h(Mode::Feedback, SensorKind::Ideal),
-            h(Mode::Feedback, SensorKind::Camera)
-        );
+        let cells = LOOPS.map(|(m, s)| format!("{:.4}°", hold_rms(r, shape, plant, m, s)));
+        let _ = writeln!(w, "| {} | {} |", plant.label(), cells.join(" | "));
     }
 }
 
@@ -608,12 +600,7 @@ fn md_tracking(w: &mut String, r: &[CaseResult], shape: ShapeKind) {
         "---|".repeat(TRACK_DIVISORS.len())
     );
     for plant in PlantKind::ALL {
-        for (mode, sensor) in [
-            (Mode::OpenLoop, SensorKind::None),
-            (Mode::Feedforward, SensorKind::None),
-            (Mode::Feedback, SensorKind::Ideal),
-            (Mode::Feedback, SensorKind::Camera),
-        ] {
+        for (mode, sensor) in LOOPS {
             let cells: Vec<String> = TRACK_DIVISORS
                 .iter()
                 .map(|&d| {
