@@ -3,8 +3,6 @@
 //! brace. Read from the source itself: comments, strings (raw strings too) and character
 //! literals are blanked first, so a brace inside one does not count.
 
-use std::path::{Path, PathBuf};
-
 /// The longest a function may be, in lines (its signature and closing brace included).
 const MAX_LINES: usize = 120;
 
@@ -204,24 +202,12 @@ fn functions(source: &str) -> Vec<FnSpan> {
     spans
 }
 
-fn collect(dir: &Path, files: &mut Vec<PathBuf>) {
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.is_dir() {
-            collect(&path, files);
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            files.push(path);
-        }
-    }
-}
-
 /// Every function of `src/` and `hil-sim/src/` as `(file relative to the repo, span)`,
 /// longest first.
 fn all_functions() -> Vec<(String, FnSpan)> {
     let root = crate::common::repo("");
-    let mut files = Vec::new();
-    collect(&root.join("src"), &mut files);
-    collect(&root.join("hil-sim/src"), &mut files);
+    let mut files = crate::common::rust_files(&root.join("src"));
+    files.extend(crate::common::rust_files(&root.join("hil-sim/src")));
     let mut all: Vec<(String, FnSpan)> = files
         .iter()
         .flat_map(|file| {

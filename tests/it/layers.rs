@@ -73,26 +73,16 @@ fn used_modules(code: &str) -> BTreeSet<String> {
     used
 }
 
-fn collect(dir: &Path, files: &mut Vec<std::path::PathBuf>) {
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.is_dir() {
-            collect(&path, files);
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            files.push(path);
-        }
-    }
-}
-
 /// Every edge between the library's top-level modules, read from `src/`.
 fn library_edges(src: &Path) -> Edges {
     let mut edges = Edges::new();
     for top in LAYERS {
-        let mut files = Vec::new();
         let dir = src.join(top);
-        if dir.is_dir() {
-            collect(&dir, &mut files);
-        }
+        let mut files = if dir.is_dir() {
+            crate::common::rust_files(&dir)
+        } else {
+            Vec::new()
+        };
         let single = src.join(format!("{top}.rs"));
         if single.is_file() {
             files.push(single);
