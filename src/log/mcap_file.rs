@@ -573,118 +573,22 @@ impl<W: Write> McapFile<W> {
         // The summary section's CRC starts here.
         self.sink()?.crc = crc32fast::Hasher::new();
         let summary_start = self.position();
-        let mut groups: Vec<(u8, u64, u64)> = Vec::new();
-        let mut group = |file: &mut Self, opcode: u8, recs: &[u8]| -> io::Result<()> {
-            if recs.is_empty() {
-                return Ok(());
-            }
-            let start = file.position();
-            file.raw(recs)?;
-            groups.push((opcode, start, recs.len() as u64));
-            Ok(())
-        };
-        let mut all = Vec::new();
-        for s in &self.schemas {
-            Self::schema_record(&mut rec, s);
-            all.extend_from_slice(&rec);
+        let groups = [
+            (op::SCHEMA, self.schema_group(&mut rec)),
+            (op::CHANNEL, self.channel_group(&mut rec)),
+            (op::STATISTICS, self.statistics_group(&mut rec)),
+            (op::CHUNK_INDEX, self.chunk_index_group(&mut rec)),
+            (op::ATTACHMENT_INDEX, self.attachment_index_group(&mut rec)),
+            (op::METADATA_INDEX, self.metadata_index_group(&mut rec)),
+        ];
+        let mut offsets = Vec::new();
+        for (opcode, recs) in groups.iter().filter(|(_, r)| !r.is_empty()) {
+            offsets.push((*opcode, self.position(), recs.len() as u64));
+            self.raw(recs)?;
         }
-        group(self, op::SCHEMA, &all)?;
-        all.clear();
-        for c in &self.channels {
-            Self::channel_record(&mut rec, c);
-            all.extend_from_slice(&rec);
-        }
-        group(self, op::CHANNEL, &all)?;
-        all.clear();
-        // Statistics.
-        begin_record(&mut rec, op::STATISTICS);
-        put_u64(&mut rec, self.message_count);
-        put_u16(&mut rec, self.schemas.len() as u16);
-        put_u32(&mut rec, self.channels.len() as u32);
-        put_u32(&mut rec, self.attachment_count);
-        put_u32(&mut rec, self.metadata_count);
-        put_u32(&mut rec, self.chunk_indexes.len() as u32);
-        let (start, end) = self.bounds.unwrap_or((0, 0));
-        put_u64(&mut rec, start);
-        put_u64(&mut rec, end);
-        let counts: Vec<(u16, u64)> = self
-            .channels_index
-            .iter()
-            .enumerate()
-            .filter(|(_, c)| c.total > 0)
-            .map(|(id, c)| (id as u16, c.total))
-            .collect();
-        put_u32(&mut rec, (counts.len() * 10) as u32);
-        for (id, n) in counts {
-            put_u16(&mut rec, id);
-            put_u64(&mut rec, n);
-        }
-        end_record(&mut rec);
-        group(self, op::STATISTICS, &rec.clone())?;
-        for ci in &self.chunk_indexes {
-            begin_record(&mut rec, op::CHUNK_INDEX);
-            put_u64(&mut rec, ci.start_time);
-            put_u64(&mut rec, ci.end_time);
-            put_u64(&mut rec, ci.offset);
-            put_u64(&mut rec, ci.length);
-            put_u32(&mut rec, (ci.message_index_offsets.len() * 10) as u32);
-            for &(id, o) in &ci.message_index_offsets {
-                put_u16(&mut rec, id);
-                put_u64(&mut rec, o);
-            }
-            put_u64(&mut rec, ci.message_index_length);
-            put_str(&mut rec, "zstd");
-            put_u64(&mut rec, ci.compressed_size);
-            put_u64(&mut rec, ci.uncompressed_size);
-            end_record(&mut rec);
-            all.extend_from_slice(&rec);
-        }
-        group(self, op::CHUNK_INDEX, &all)?;
-        all.clear();
-        for entry in &self.indexes {
-            if let IndexEntry::Attachment {
-                offset,
-                length,
-                log_time,
-                create_time,
-                data_size,
-                name,
-                media_type,
-            } = entry
-            {
-                begin_record(&mut rec, op::ATTACHMENT_INDEX);
-                put_u64(&mut rec, *offset);
-                put_u64(&mut rec, *length);
-                put_u64(&mut rec, *log_time);
-                put_u64(&mut rec, *create_time);
-                put_u64(&mut rec, *data_size);
-                put_str(&mut rec, name);
-                put_str(&mut rec, media_type);
-                end_record(&mut rec);
-                all.extend_from_slice(&rec);
-            }
-        }
-        group(self, op::ATTACHMENT_INDEX, &all)?;
-        all.clear();
-        for entry in &self.indexes {
-            if let IndexEntry::Metadata {
-                offset,
-                length,
-                name,
-            } = entry
-            {
-                begin_record(&mut rec, op::METADATA_INDEX);
-                put_u64(&mut rec, *offset);
-                put_u64(&mut rec, *length);
-                put_str(&mut rec, name);
-                end_record(&mut rec);
-                all.extend_from_slice(&rec);
-            }
-        }
-        group(self, op::METADATA_INDEX, &all)?;
-        all.clear();
         let summary_offset_start = self.position();
-        for (opcode, start, length) in groups {
+        let mut all = Vec::new();
+        for (opcode, start, length) in offsets {
             begin_record(&mut rec, op::SUMMARY_OFFSET);
             rec.push(opcode);
             put_u64(&mut rec, start);
@@ -709,6 +613,128 @@ impl<W: Write> McapFile<W> {
             self.failed = true;
         }
         result
+    }
+
+    /// The summary's schema records, concatenated (`rec`: scratch).
+    fn schema_group(&self, rec: &mut Vec<u8>) -> Vec<u8> {
+        let mut all = Vec::new();
+        for s in &self.schemas {
+            Self::schema_record(rec, s);
+            all.extend_from_slice(rec);
+        }
+        all
+    }
+
+    /// The summary's channel records.
+    fn channel_group(&self, rec: &mut Vec<u8>) -> Vec<u8> {
+        let mut all = Vec::new();
+        for c in &self.channels {
+            Self::channel_record(rec, c);
+            all.extend_from_slice(rec);
+        }
+        all
+    }
+
+    /// The statistics record.
+    fn statistics_group(&self, rec: &mut Vec<u8>) -> Vec<u8> {
+        begin_record(rec, op::STATISTICS);
+        put_u64(rec, self.message_count);
+        put_u16(rec, self.schemas.len() as u16);
+        put_u32(rec, self.channels.len() as u32);
+        put_u32(rec, self.attachment_count);
+        put_u32(rec, self.metadata_count);
+        put_u32(rec, self.chunk_indexes.len() as u32);
+        let (start, end) = self.bounds.unwrap_or((0, 0));
+        put_u64(rec, start);
+        put_u64(rec, end);
+        let counts: Vec<(u16, u64)> = self
+            .channels_index
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.total > 0)
+            .map(|(id, c)| (id as u16, c.total))
+            .collect();
+        put_u32(rec, (counts.len() * 10) as u32);
+        for (id, n) in counts {
+            put_u16(rec, id);
+            put_u64(rec, n);
+        }
+        end_record(rec);
+        rec.clone()
+    }
+
+    /// The chunk index records.
+    fn chunk_index_group(&self, rec: &mut Vec<u8>) -> Vec<u8> {
+        let mut all = Vec::new();
+        for ci in &self.chunk_indexes {
+            begin_record(rec, op::CHUNK_INDEX);
+            put_u64(rec, ci.start_time);
+            put_u64(rec, ci.end_time);
+            put_u64(rec, ci.offset);
+            put_u64(rec, ci.length);
+            put_u32(rec, (ci.message_index_offsets.len() * 10) as u32);
+            for &(id, o) in &ci.message_index_offsets {
+                put_u16(rec, id);
+                put_u64(rec, o);
+            }
+            put_u64(rec, ci.message_index_length);
+            put_str(rec, "zstd");
+            put_u64(rec, ci.compressed_size);
+            put_u64(rec, ci.uncompressed_size);
+            end_record(rec);
+            all.extend_from_slice(rec);
+        }
+        all
+    }
+
+    /// The attachment index records.
+    fn attachment_index_group(&self, rec: &mut Vec<u8>) -> Vec<u8> {
+        let mut all = Vec::new();
+        for entry in &self.indexes {
+            if let IndexEntry::Attachment {
+                offset,
+                length,
+                log_time,
+                create_time,
+                data_size,
+                name,
+                media_type,
+            } = entry
+            {
+                begin_record(rec, op::ATTACHMENT_INDEX);
+                put_u64(rec, *offset);
+                put_u64(rec, *length);
+                put_u64(rec, *log_time);
+                put_u64(rec, *create_time);
+                put_u64(rec, *data_size);
+                put_str(rec, name);
+                put_str(rec, media_type);
+                end_record(rec);
+                all.extend_from_slice(rec);
+            }
+        }
+        all
+    }
+
+    /// The metadata index records.
+    fn metadata_index_group(&self, rec: &mut Vec<u8>) -> Vec<u8> {
+        let mut all = Vec::new();
+        for entry in &self.indexes {
+            if let IndexEntry::Metadata {
+                offset,
+                length,
+                name,
+            } = entry
+            {
+                begin_record(rec, op::METADATA_INDEX);
+                put_u64(rec, *offset);
+                put_u64(rec, *length);
+                put_str(rec, name);
+                end_record(rec);
+                all.extend_from_slice(rec);
+            }
+        }
+        all
     }
 
     /// Byte counts so far.
