@@ -11,4 +11,5 @@ pub mod experiment;
 pub mod log;
 pub mod model;
 pub mod runtime;
+pub mod sense;
 pub mod wire;

@@ -8,3 +8,4 @@ pub mod scene;
 pub mod servo_bench;
 pub mod svg;
 pub mod sweep;
+pub mod vision_bench;

@@ -1,0 +1,488 @@
+//! The estimator: one grey frame and the camera geometry → the axis φ (mod π), the
+//! curvature k and a quality figure. Pure: no I/O, no clock; buffers are kept between frames
+//! so that a stream allocates only on its first frame.
+//!
+//! Steps (docs/sensors.md gives the reasons):
+//! 1. bin the region around the disk to about `cells_per_radius` cells across its radius;
+//! 2. levels: copper (a high percentile inside the disk) and background (a ring outside);
+//!    a frame too dark, saturated, without contrast or with too little copper is unreadable;
+//! 3. the outline: sub-pixel edges on `rim_rays` rays, a harmonic fit for the centre;
+//! 4. the pair of axes from the image's mirror symmetry (module `symmetry`), patches and
+//!    clamp masked by their grey level;
+//! 5. for each of the two axes, the model rim (`embed_point_m` + pinhole) fitted for k, an
+//!    image scale and the centre; the bending direction is the axis whose hypothesis the
+//!    shading confirms (module `shading`) — from the convex side the outline alone decides;
+//! 6. φ in the material frame (`phi_offset_rad`, `mirror`), k, and the quality.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use super::binning::Binned;
+use super::frame::{FrameError, GreyFrame};
+use super::geometry::{CameraGeometry, GeometryError, Side};
+use super::rim::{self, RimPoint};
+use super::shading;
+use super::symmetry::{self, Cell, Symmetry};
+
+/// The estimator's settings (the speed–accuracy trade-off `precess bench vision` measures).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorSettings {
+    /// Cells across the disk's radius after binning (sets the bin factor), in [8, 200].
+    pub cells_per_radius: f64,
+    /// Rays on which the outline is measured, in [32, 4096].
+    pub rim_rays: usize,
+    /// Angles of the symmetry's coarse scan over [0, π/2), in [4, 180].
+    pub scan_angles: usize,
+    /// Gauss–Newton steps of the symmetry fit, in [1, 50].
+    pub symmetry_iterations: usize,
+    /// Material sample points of the shading test, rings × sectors.
+    pub shading_samples: [usize; 2],
+}
+
+impl Default for EstimatorSettings {
+    fn default() -> Self {
+        Self {
+            cells_per_radius: 40.0,
+            rim_rays: 180,
+            scan_angles: 9,
+            symmetry_iterations: 4,
+            shading_samples: [10, 48],
+        }
+    }
+}
+
+/// Why a frame gave no φ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Unreadable {
+    /// The frame is too dark to show copper.
+    Dark,
+    /// Too much of the disk is saturated.
+    Saturated,
+    /// No bright disk against a dark background where the geometry puts it.
+    NoShell,
+    /// Too little of the disk is copper (something covers it), or its outline is broken.
+    Occluded,
+    /// The fits did not converge or disagree with the geometry.
+    NoFit,
+    /// The axis is not determined (an image without the needed contrast).
+    Ambiguous,
+}
+
+impl Unreadable {
+    /// A short name, as in the JSON.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Unreadable::Dark => "dark",
+            Unreadable::Saturated => "saturated",
+            Unreadable::NoShell => "no_shell",
+            Unreadable::Occluded => "occluded",
+            Unreadable::NoFit => "no_fit",
+            Unreadable::Ambiguous => "ambiguous",
+        }
+    }
+}
+
+/// One frame's estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// The bending direction φ in the material frame, in [0, π); `None` when unreadable.
+    pub phi_rad: Option<f64>,
+    /// The curvature k, 1/m; `None` when unreadable.
+    pub k_per_m: Option<f64>,
+    /// Quality in [0, 1]: 0 exactly when unreadable.
+    pub quality: f64,
+    /// Why the frame is unreadable.
+    pub unreadable: Option<Unreadable>,
+    /// Standard deviation of φ from the symmetry fit, rad (∞ when unreadable).
+    pub phi_sigma_rad: f64,
+    /// The disk centre's image, pixels (NaN when not found).
+    pub centre_px: [f64; 2],
+}
+
+impl Estimate {
+    fn unreadable(why: Unreadable) -> Self {
+        Self {
+            phi_rad: None,
+            k_per_m: None,
+            quality: 0.0,
+            unreadable: Some(why),
+            phi_sigma_rad: f64::INFINITY,
+            centre_px: [f64::NAN; 2],
+        }
+    }
+}
+
+/// Settings out of range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("estimator settings: {field} = {value}: must lie in {range}")]
+pub struct SettingsError {
+    /// The setting.
+    pub field: &'static str,
+    /// Its value.
+    pub value: String,
+    /// The accepted range.
+    pub range: &'static str,
+}
+
+/// The estimator of one camera (buffers reused from frame to frame).
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    geometry: CameraGeometry,
+    settings: EstimatorSettings,
+    binned: Binned,
+    dark: Vec<bool>,
+    dark_tmp: Vec<bool>,
+    rim: Vec<RimPoint>,
+    cells: Vec<Cell>,
+    levels: Vec<f32>,
+}
+
+/// Copper must be at least this grey level.
+const MIN_COPPER_GREY: f64 = 25.0;
+/// Largest share of saturated pixels in the region around the disk.
+const MAX_SATURATED_SHARE: f64 = 0.2;
+/// Smallest share of the rays with an edge.
+const MIN_RIM_SHARE: f64 = 0.75;
+/// Smallest share of bright cells in the disk's annulus 0.25–0.85 L (patches and clamp
+/// cover about 20 %).
+const MIN_COPPER_SHARE: f64 = 0.6;
+
+impl Estimator {
+    /// An estimator for `geometry` (validated) with `settings`.
+    pub fn new(
+        geometry: CameraGeometry,
+        settings: EstimatorSettings,
+    ) -> Result<Self, EstimatorError> {
+        geometry.validate()?;
+        let s = &settings;
+        let bad = |field, value: String, range| {
+            Err(EstimatorError::Settings(SettingsError {
+                field,
+                value,
+                range,
+            }))
+        };
+        if !(s.cells_per_radius.is_finite() && (8.0..=200.0).contains(&s.cells_per_radius)) {
+            return bad(
+                "cells_per_radius",
+                s.cells_per_radius.to_string(),
+                "[8, 200]",
+            );
+        }
+        if !(32..=4096).contains(&s.rim_rays) {
+            return bad("rim_rays", s.rim_rays.to_string(), "[32, 4096]");
+        }
+        if !(4..=180).contains(&s.scan_angles) {
+            return bad("scan_angles", s.scan_angles.to_string(), "[4, 180]");
+        }
+        if !(1..=50).contains(&s.symmetry_iterations) {
+            return bad(
+                "symmetry_iterations",
+                s.symmetry_iterations.to_string(),
+                "[1, 50]",
+            );
+        }
+        let [r, q] = s.shading_samples;
+        if !((2..=100).contains(&r) && (8..=720).contains(&q)) {
+            return bad(
+                "shading_samples",
+                format!("{r} × {q}"),
+                "[2, 100] rings × [8, 720] sectors",
+            );
+        }
+        Ok(Self {
+            geometry,
+            settings,
+            binned: Binned::default(),
+            dark: Vec::new(),
+            dark_tmp: Vec::new(),
+            rim: Vec::new(),
+            cells: Vec::new(),
+            levels: Vec::new(),
+        })
+    }
+
+    /// The camera geometry.
+    pub fn geometry(&self) -> &CameraGeometry {
+        &self.geometry
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &EstimatorSettings {
+        &self.settings
+    }
+
+    /// The bin factor used for this camera's frames.
+    pub fn bin_factor(&self) -> usize {
+        (self.geometry.flat_radius_px() / self.settings.cells_per_radius)
+            .round()
+            .clamp(1.0, 32.0) as usize
+    }
+
+    /// Estimates φ, k and the quality from `frame`. An error only for a frame whose size is
+    /// not the camera's; an unreadable picture is an `Ok` estimate with quality 0.
+    pub fn estimate(&mut self, frame: &GreyFrame<'_>) -> Result<Estimate, FrameError> {
+        let g = self.geometry;
+        if frame.width() != g.width_px as usize || frame.height() != g.height_px as usize {
+            return Err(FrameError::SizeMismatch {
+                width: frame.width(),
+                height: frame.height(),
+                camera_width: g.width_px,
+                camera_height: g.height_px,
+            });
+        }
+        Ok(self
+            .estimate_checked(frame)
+            .unwrap_or_else(Estimate::unreadable))
+    }
+
+    fn estimate_checked(&mut self, frame: &GreyFrame<'_>) -> Result<Estimate, Unreadable> {
+        let g = self.geometry;
+        let r0 = g.flat_radius_px();
+        let pp = g.principal_point_px;
+        let b = self.bin_factor();
+        // 1. Bin the disk's region (the outline lies within [0.9, 1.1] r0 for |k|L ≤ 2 at the
+        //    distances a rig uses; the levels read a ring out to 1.35 r0).
+        let reach = 1.4 * r0 + 2.0 * b as f64;
+        let clip = |c: f64, n: u32| (c.max(0.0) as usize).min(n as usize);
+        let region = [
+            clip(pp[0] - reach, g.width_px),
+            clip(pp[1] - reach, g.height_px),
+            clip(pp[0] + reach + 1.0, g.width_px),
+            clip(pp[1] + reach + 1.0, g.height_px),
+        ];
+        self.binned.compute(frame, region, b);
+        let bn = &self.binned;
+        if bn.nx < 8 || bn.ny < 8 {
+            return Err(Unreadable::NoShell);
+        }
+        // 2. Levels.
+        let centre_cell = bn.cell_of(pp[0], pp[1]);
+        let r0_cells = r0 / b as f64;
+        self.levels.clear();
+        let mut background = Vec::new();
+        for j in 0..bn.ny {
+            for i in 0..bn.nx {
+                let (x, y) = (i as f64 - centre_cell[0], j as f64 - centre_cell[1]);
+                let rr = (x * x + y * y).sqrt() / r0_cells;
+                if (0.25..0.85).contains(&rr) {
+                    self.levels.push(bn.at(i, j));
+                } else if (1.2..1.35).contains(&rr) {
+                    background.push(bn.at(i, j));
+                }
+            }
+        }
+        if self.levels.len() < 64 {
+            return Err(Unreadable::NoShell);
+        }
+        self.levels.sort_by(f32::total_cmp);
+        let copper = f64::from(self.levels[self.levels.len() * 7 / 10]);
+        let bg = if background.len() >= 16 {
+            background.sort_by(f32::total_cmp);
+            f64::from(background[background.len() / 2])
+        } else {
+            // The disk fills the image: no background ring; take the darkest tenth.
+            f64::from(self.levels[self.levels.len() / 10]).min(copper * 0.3)
+        };
+        if bn.saturated as f64 > MAX_SATURATED_SHARE * bn.pixels as f64 {
+            return Err(Unreadable::Saturated);
+        }
+        if copper < MIN_COPPER_GREY {
+            return Err(Unreadable::Dark);
+        }
+        if copper - bg < 0.35 * copper || copper - bg < 15.0 {
+            return Err(Unreadable::NoShell);
+        }
+        let tau = bg + 0.5 * (copper - bg);
+        let bright = self.levels.iter().filter(|&&v| f64::from(v) > tau).count();
+        if (bright as f64) < MIN_COPPER_SHARE * self.levels.len() as f64 {
+            return Err(Unreadable::Occluded);
+        }
+        // 3. Outline.
+        rim::measure(
+            frame,
+            bn,
+            pp,
+            r0,
+            (copper, bg),
+            self.settings.rim_rays,
+            &mut self.rim,
+        );
+        if (self.rim.len() as f64) < MIN_RIM_SHARE * self.settings.rim_rays as f64 {
+            return Err(if self.rim.len() < self.settings.rim_rays / 4 {
+                Unreadable::NoShell
+            } else {
+                Unreadable::Occluded
+            });
+        }
+        let harm = rim::harmonics(&self.rim, pp).ok_or(Unreadable::NoFit)?;
+        if harm.rms_px > 0.05 * r0 || (harm.mean_radius() / r0 - 1.0).abs() > 0.15 {
+            return Err(Unreadable::Occluded);
+        }
+        let centre = harm.fitted_centre();
+        // 4. Dark cells inside the disk (patches, clamp), dilated by one cell.
+        let c_cell = bn.cell_of(centre[0], centre[1]);
+        let inner = (harm.mean_radius() * (1.0 - 0.06)) / b as f64 - 1.5;
+        let (nx, ny) = (bn.nx, bn.ny);
+        self.dark_tmp.clear();
+        self.dark_tmp.resize(nx * ny, false);
+        let dark_level = bg + 0.45 * (copper - bg);
+        for j in 0..ny {
+            for i in 0..nx {
+                let (x, y) = (i as f64 - c_cell[0], j as f64 - c_cell[1]);
+                if x * x + y * y < inner * inner && f64::from(bn.at(i, j)) < dark_level {
+                    self.dark_tmp[j * nx + i] = true;
+                }
+            }
+        }
+        self.dark.clear();
+        self.dark.resize(nx * ny, false);
+        // Dilated by 4 pixels at least: a blurred edge reaches 3σ ≤ 3 px into the copper.
+        let grow = 4usize.div_ceil(b);
+        for j in 0..ny {
+            for i in 0..nx {
+                if !self.dark_tmp[j * nx + i] {
+                    continue;
+                }
+                for dj in j.saturating_sub(grow)..=(j + grow).min(ny - 1) {
+                    for di in i.saturating_sub(grow)..=(i + grow).min(nx - 1) {
+                        self.dark[dj * nx + di] = true;
+                    }
+                }
+            }
+        }
+        // 5. The pair of axes.
+        // Inside the outline only: its sharp edge is the rim fit's (an interpolated step is
+        // no measure of symmetry).
+        symmetry::collect_cells(bn, &self.dark, c_cell, inner, &mut self.cells);
+        // The lines may cross off the centre: a light beside the camera moves the highlight.
+        let sym = Symmetry::new(bn, &self.dark, c_cell, &self.cells, 0.25 * inner);
+        let mirror = sym
+            .fit(self.settings.scan_angles, self.settings.symmetry_iterations)
+            .ok_or(Unreadable::NoFit)?;
+        // 6. Which axis bends: the model rim for each, then the shading.
+        let k_guess = 0.5 / g.radius_m;
+        let mut hyps = Vec::with_capacity(2);
+        for beta in [mirror.beta_rad, mirror.beta_rad + FRAC_PI_2] {
+            let phi = g.material_angle_of(beta);
+            let Some(fit) = rim::fit_model(&g, &self.rim, phi, k_guess, centre) else {
+                continue;
+            };
+            let [rings, sectors] = self.settings.shading_samples;
+            let share = shading::within_bin_share(
+                &g,
+                bn,
+                &self.dark,
+                fit.k_per_m,
+                phi,
+                fit.scale,
+                fit.centre,
+                rings,
+                sectors,
+            );
+            hyps.push((phi, fit, share));
+        }
+        let choice = match hyps.as_slice() {
+            [] => return Err(Unreadable::NoFit),
+            [only] => *only,
+            [a, b] => {
+                let rim_ratio = a.1.rms_px.max(1e-6) / b.1.rms_px.max(1e-6);
+                let by_rim = if rim_ratio < 1.0 { *a } else { *b };
+                match (g.side, a.2, b.2) {
+                    // From the convex side the outline is always shorter along e(φ): the wrong
+                    // axis needs k < 0 and fits badly.
+                    (Side::Convex, _, _) if !(0.7..=1.0 / 0.7).contains(&rim_ratio) => by_rim,
+                    (_, Some(sa), Some(sb)) => {
+                        if (sa - sb).abs() < 0.02 {
+                            return Err(Unreadable::Ambiguous);
+                        }
+                        if sa < sb { *a } else { *b }
+                    }
+                    _ => by_rim,
+                }
+            }
+            _ => unreachable!("two hypotheses at most"),
+        };
+        let (phi, fit, _) = choice;
+        if fit.rms_px > 0.03 * r0 {
+            return Err(Unreadable::NoFit);
+        }
+        // 7. Quality: the symmetry fit's precision against 0.1°, the outline's residual.
+        let sigma_ref = 0.1f64.to_radians();
+        let q_sym = 1.0 / (1.0 + (mirror.sigma_rad / sigma_ref).powi(2));
+        let q_rim = (self.rim.len() as f64 / self.settings.rim_rays as f64).min(1.0)
+            / (1.0 + (fit.rms_px / 0.5).powi(2));
+        let quality = (q_sym * q_rim).clamp(1e-6, 1.0);
+        Ok(Estimate {
+            phi_rad: Some(phi.rem_euclid(PI)),
+            k_per_m: Some(fit.k_per_m),
+            quality,
+            unreadable: None,
+            phi_sigma_rad: mirror.sigma_rad,
+            centre_px: fit.centre,
+        })
+    }
+}
+
+/// An estimator that cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EstimatorError {
+    /// The camera geometry is invalid.
+    #[error(transparent)]
+    Geometry(#[from] GeometryError),
+    /// A setting out of range.
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
+}
+
+/// Unwraps a stream of axis estimates known mod π into a continuous φ: each new value is
+/// moved by a multiple of π to the one nearest the previous output.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct AxisUnwrapper {
+    last: Option<f64>,
+}
+
+impl AxisUnwrapper {
+    /// A fresh unwrapper (the first value is taken as it is).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The unwrapped value of `phi_mod_pi` (any representative); non-finite input returns
+    /// `None` and leaves the state alone.
+    pub fn push(&mut self, phi_mod_pi: f64) -> Option<f64> {
+        if !phi_mod_pi.is_finite() {
+            return None;
+        }
+        let out = match self.last {
+            None => phi_mod_pi,
+            Some(prev) => phi_mod_pi + PI * ((prev - phi_mod_pi) / PI).round(),
+        };
+        self.last = Some(out);
+        Some(out)
+    }
+
+    /// The last unwrapped value.
+    pub fn last(&self) -> Option<f64> {
+        self.last
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unwrapper_follows_the_axis_across_pi() {
+        let mut u = AxisUnwrapper::new();
+        let mut truth = 3.0;
+        assert_eq!(u.push(truth), Some(3.0));
+        for _ in 0..100 {
+            truth += 0.05;
+            let got = u.push(truth.rem_euclid(PI)).unwrap();
+            assert!((got - truth).abs() < 1e-9);
+        }
+        assert_eq!(u.push(f64::NAN), None);
+        assert!((u.last().unwrap() - truth).abs() < 1e-9);
+    }
+}

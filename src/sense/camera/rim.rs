@@ -1,0 +1,511 @@
+//! The disk's outline: sub-pixel edge points along rays from the expected centre, a
+//! harmonic fit (centre and ellipse), and the model fit of the projected rim
+//! ([`CameraGeometry::project_material`]) for the curvature k, an image scale and the centre
+//! at a given axis φ.
+
+use std::f64::consts::TAU;
+
+use super::binning::Binned;
+use super::frame::GreyFrame;
+use super::geometry::CameraGeometry;
+
+/// One edge point: where the ray at image angle `beta` (from +u toward −v) leaves the disk.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RimPoint {
+    /// Pixel position (u, v).
+    pub px: [f64; 2],
+    /// Edge contrast (inside − outside level), grey levels.
+    pub contrast: f64,
+}
+
+/// Measures the outline along `rays` rays from `centre` (pixels), searching radii
+/// `[0.7, 1.25]·r0`. `copper` and `background` are the frame's levels; an edge whose local
+/// contrast is below a third of theirs is skipped (occlusion, a cable). Points go to `out`.
+pub fn measure(
+    frame: &GreyFrame<'_>,
+    binned: &Binned,
+    centre: [f64; 2],
+    r0: f64,
+    levels: (f64, f64),
+    rays: usize,
+    out: &mut Vec<RimPoint>,
+) {
+    out.clear();
+    let (copper, background) = levels;
+    let tau = background + 0.5 * (copper - background);
+    let b = binned.factor as f64;
+    let step_coarse = b.max(1.0);
+    for n in 0..rays {
+        let beta = TAU * n as f64 / rays as f64;
+        let (du, dv) = (beta.cos(), -beta.sin());
+        let at = |rho: f64| frame.bilinear(centre[0] + rho * du, centre[1] + rho * dv);
+        let at_cell = |rho: f64| {
+            let [x, y] = binned.cell_of(centre[0] + rho * du, centre[1] + rho * dv);
+            binned.value(x, y)
+        };
+        // Coarse: the first cell above the mid level, coming in from outside.
+        let mut rho = 1.25 * r0;
+        let mut coarse = None;
+        while rho > 0.7 * r0 {
+            match at_cell(rho) {
+                Some(v) if v > tau => {
+                    coarse = Some(rho);
+                    break;
+                }
+                _ => {}
+            }
+            rho -= step_coarse;
+        }
+        let Some(rc) = coarse else {
+            continue;
+        };
+        // Fine: the crossing of the mid level on the frame, then of the local mid level.
+        let Some(cross) = crossing(
+            &at,
+            rc + step_coarse + 2.0,
+            rc - step_coarse - 2.0,
+            0.5,
+            tau,
+        ) else {
+            continue;
+        };
+        let mean = |from: f64, to: f64| -> Option<f64> {
+            let mut s = 0.0;
+            let mut n = 0;
+            let mut r = from;
+            while r <= to + 1e-9 {
+                s += at(r)?;
+                n += 1;
+                r += 1.0;
+            }
+            Some(s / n as f64)
+        };
+        let (Some(inside), Some(outside)) = (
+            mean(cross - 8.0, cross - 4.0),
+            mean(cross + 4.0, cross + 8.0),
+        ) else {
+            continue;
+        };
+        let contrast = inside - outside;
+        if contrast < (copper - background) / 3.0 {
+            continue;
+        }
+        let mid = 0.5 * (inside + outside);
+        let Some(edge) = crossing(&at, cross + 3.0, cross - 3.0, 0.25, mid) else {
+            continue;
+        };
+        out.push(RimPoint {
+            px: [centre[0] + edge * du, centre[1] + edge * dv],
+            contrast,
+        });
+    }
+}
+
+/// Walking from `from` down to `to` by `step`, the first radius where `f` rises above
+/// `level`, linearly interpolated between the two samples around it.
+fn crossing(
+    f: &impl Fn(f64) -> Option<f64>,
+    from: f64,
+    to: f64,
+    step: f64,
+    level: f64,
+) -> Option<f64> {
+    let mut r = from;
+    let mut prev = f(r)?;
+    if prev > level {
+        return None;
+    }
+    while r > to {
+        let next_r = r - step;
+        let next = f(next_r)?;
+        if next > level {
+            let t = (level - prev) / (next - prev);
+            return Some(r - t * step);
+        }
+        prev = next;
+        r = next_r;
+    }
+    None
+}
+
+/// The outline's low harmonics about a centre: radius ρ(β) = a0 + Σ aₙ cos nβ + bₙ sin nβ,
+/// n = 1..4, fitted by least squares with one pass of outlier rejection.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Harmonics {
+    /// The centre the fit refers to, pixels.
+    pub centre: [f64; 2],
+    /// a0, a1, b1, ..., a4, b4.
+    pub coeffs: [f64; 9],
+    /// Robust rms residual, pixels.
+    pub rms_px: f64,
+    /// Points kept.
+    pub used: usize,
+}
+
+impl Harmonics {
+    /// The disk's centre: the first harmonic moves the reference centre, pixels.
+    pub fn fitted_centre(&self) -> [f64; 2] {
+        [
+            self.centre[0] + self.coeffs[1],
+            self.centre[1] - self.coeffs[2],
+        ]
+    }
+
+    /// Mean radius a0, pixels.
+    pub fn mean_radius(&self) -> f64 {
+        self.coeffs[0]
+    }
+
+    /// The image angle of the outline's long axis, and the ellipticity 2·|a2 + i b2|/a0.
+    pub fn ellipse(&self) -> (f64, f64) {
+        let (a2, b2) = (self.coeffs[3], self.coeffs[4]);
+        (0.5 * b2.atan2(a2), 2.0 * a2.hypot(b2) / self.coeffs[0])
+    }
+}
+
+/// Solves the symmetric positive system `a x = b` (n ≤ 9) by Cholesky; `None` if singular.
+pub fn solve_spd<const N: usize>(a: &[[f64; N]; N], b: &[f64; N]) -> Option<[f64; N]> {
+    let mut l = [[0.0; N]; N];
+    for i in 0..N {
+        for j in 0..=i {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            if i == j {
+                if !(s > 1e-300) {
+                    return None;
+                }
+                l[i][i] = s.sqrt();
+            } else {
+                l[i][j] = s / l[j][j];
+            }
+        }
+    }
+    let mut y = [0.0; N];
+    for i in 0..N {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i][k] * y[k];
+        }
+        y[i] = s / l[i][i];
+    }
+    let mut x = [0.0; N];
+    for i in (0..N).rev() {
+        let mut s = y[i];
+        for k in i + 1..N {
+            s -= l[k][i] * x[k];
+        }
+        x[i] = s / l[i][i];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+fn polar(p: [f64; 2], c: [f64; 2]) -> (f64, f64) {
+    let (x, y) = (p[0] - c[0], c[1] - p[1]);
+    (y.atan2(x), x.hypot(y))
+}
+
+/// Harmonic fit of `points`, about `centre` and then twice about the fitted centre (the
+/// first harmonic is the centre's offset only to first order); `None` with fewer than 16
+/// points.
+pub fn harmonics(points: &[RimPoint], centre: [f64; 2]) -> Option<Harmonics> {
+    let mut h = harmonics_about(points, centre)?;
+    for _ in 0..2 {
+        h = harmonics_about(points, h.fitted_centre())?;
+    }
+    Some(h)
+}
+
+fn harmonics_about(points: &[RimPoint], centre: [f64; 2]) -> Option<Harmonics> {
+    if points.len() < 16 {
+        return None;
+    }
+    let basis = |beta: f64| {
+        let mut f = [0.0; 9];
+        f[0] = 1.0;
+        for n in 1..=4 {
+            let (s, c) = (n as f64 * beta).sin_cos();
+            f[2 * n - 1] = c;
+            f[2 * n] = s;
+        }
+        f
+    };
+    let mut keep = vec![true; points.len()];
+    let mut result = None;
+    for pass in 0..2 {
+        let mut ata = [[0.0; 9]; 9];
+        let mut atb = [0.0; 9];
+        let mut used = 0;
+        for (p, &k) in points.iter().zip(&keep) {
+            if !k {
+                continue;
+            }
+            let (beta, rho) = polar(p.px, centre);
+            let f = basis(beta);
+            for i in 0..9 {
+                for j in 0..9 {
+                    ata[i][j] += f[i] * f[j];
+                }
+                atb[i] += f[i] * rho;
+            }
+            used += 1;
+        }
+        let coeffs = solve_spd(&ata, &atb)?;
+        let residuals: Vec<f64> = points
+            .iter()
+            .map(|p| {
+                let (beta, rho) = polar(p.px, centre);
+                let f = basis(beta);
+                rho - f.iter().zip(&coeffs).map(|(a, b)| a * b).sum::<f64>()
+            })
+            .collect();
+        let mut abs: Vec<f64> = residuals
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(r, _)| r.abs())
+            .collect();
+        abs.sort_by(f64::total_cmp);
+        let mad = abs[abs.len() / 2] * 1.4826;
+        let rms = (residuals
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(r, _)| r * r)
+            .sum::<f64>()
+            / used as f64)
+            .sqrt();
+        result = Some(Harmonics {
+            centre,
+            coeffs,
+            rms_px: rms,
+            used,
+        });
+        if pass == 0 {
+            let gate = (4.0 * mad).max(0.3);
+            for (k, r) in keep.iter_mut().zip(&residuals) {
+                *k = r.abs() <= gate;
+            }
+            if keep.iter().filter(|k| **k).count() < 16 {
+                break;
+            }
+        }
+    }
+    result
+}
+
+/// The model rim fit at a fixed axis: curvature, scale and centre.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RimFit {
+    /// Curvature k, 1/m.
+    pub k_per_m: f64,
+    /// Image scale relative to the configured focal length and distance.
+    pub scale: f64,
+    /// The disk centre's image, pixels.
+    pub centre: [f64; 2],
+    /// Rms residual, pixels.
+    pub rms_px: f64,
+    /// Standard deviation of k from the fit, 1/m.
+    pub k_sigma_per_m: f64,
+    /// Points used.
+    pub used: usize,
+}
+
+/// Number of rim points of the model polygon.
+const POLYGON: usize = 256;
+
+/// The projected rim of the cylinder (k, φ) as radii at image angles, relative to the
+/// principal point: angles increasing (unwrapped from the first), radii in pixels.
+struct RimPolygon {
+    angles: [f64; POLYGON + 1],
+    radii: [f64; POLYGON + 1],
+}
+
+impl RimPolygon {
+    fn new(g: &CameraGeometry, k: f64, phi: f64) -> Option<Self> {
+        let mut angles = [0.0; POLYGON + 1];
+        let mut radii = [0.0; POLYGON + 1];
+        let pp = g.principal_point_px;
+        for (m, (a, r)) in angles.iter_mut().zip(radii.iter_mut()).enumerate() {
+            // Material angles that appear at uniform image angles on a flat disk.
+            let beta = TAU * m as f64 / POLYGON as f64;
+            let psi = g.material_angle_of(beta);
+            let p = g.project_material(k, phi, g.radius_m * psi.cos(), g.radius_m * psi.sin())?;
+            let (ang, rad) = polar(p, pp);
+            *a = ang;
+            *r = rad;
+        }
+        // Unwrap to increasing angles starting near 0.
+        let mut prev = angles[0];
+        for a in angles.iter_mut().skip(1) {
+            while *a < prev {
+                *a += TAU;
+            }
+            prev = *a;
+        }
+        Some(Self { angles, radii })
+    }
+
+    /// The radius at image angle `beta`.
+    fn radius_at(&self, beta: f64) -> f64 {
+        let start = self.angles[0];
+        let b = start + (beta - start).rem_euclid(TAU);
+        // Near-uniform angles: start from the uniform index and walk.
+        let mut m = (((b - start) / TAU) * POLYGON as f64) as usize;
+        m = m.min(POLYGON - 1);
+        while m > 0 && self.angles[m] > b {
+            m -= 1;
+        }
+        while m < POLYGON - 1 && self.angles[m + 1] < b {
+            m += 1;
+        }
+        let (a0, a1) = (self.angles[m], self.angles[m + 1]);
+        let t = if a1 > a0 { (b - a0) / (a1 - a0) } else { 0.0 };
+        self.radii[m] + t * (self.radii[m + 1] - self.radii[m])
+    }
+}
+
+/// Fits k (in (0, 2/L]), the scale and the centre so that the projected rim of the
+/// cylinder at axis `phi_rad` passes through `points`. `k0`, `centre0` start the fit.
+pub fn fit_model(
+    g: &CameraGeometry,
+    points: &[RimPoint],
+    phi_rad: f64,
+    k0: f64,
+    centre0: [f64; 2],
+) -> Option<RimFit> {
+    if points.len() < 16 {
+        return None;
+    }
+    let k_max = 2.0 / g.radius_m;
+    let mut k = k0.clamp(0.05 * k_max, k_max);
+    let mut scale = 1.0;
+    let mut c = centre0;
+    let mut keep = vec![true; points.len()];
+    let mut rms = f64::INFINITY;
+    let mut k_sigma = f64::INFINITY;
+    let mut used = 0;
+    let dk = 1e-4 * k_max;
+    for iter in 0..12 {
+        let poly = RimPolygon::new(g, k, phi_rad)?;
+        let poly_k = RimPolygon::new(g, k + dk, phi_rad)?;
+        let mut ata = [[0.0; 4]; 4];
+        let mut atb = [0.0; 4];
+        let mut ss = 0.0;
+        used = 0;
+        let mut residuals = Vec::with_capacity(points.len());
+        for (p, &kp) in points.iter().zip(&keep) {
+            let (beta, rho) = polar(p.px, c);
+            let model = poly.radius_at(beta);
+            let r = rho - scale * model;
+            residuals.push(r);
+            if !kp {
+                continue;
+            }
+            let jk = -scale * (poly_k.radius_at(beta) - model) / dk;
+            let row = [jk, -model, -beta.cos(), beta.sin()];
+            for i in 0..4 {
+                for j in 0..4 {
+                    ata[i][j] += row[i] * row[j];
+                }
+                atb[i] -= row[i] * r;
+            }
+            ss += r * r;
+            used += 1;
+        }
+        if used < 16 {
+            return None;
+        }
+        rms = (ss / used as f64).sqrt();
+        let step = solve_spd(&ata, &atb)?;
+        let dof = (used as f64 - 4.0).max(1.0);
+        // Standard deviation of k: σ² (JᵀJ)⁻¹ₖₖ, from the inverse's first column.
+        if let Some(col) = solve_spd(&ata, &[1.0, 0.0, 0.0, 0.0]) {
+            k_sigma = (ss / dof * col[0]).sqrt();
+        }
+        k = (k + step[0]).clamp(0.02 * k_max, k_max);
+        scale += step[1];
+        c[0] += step[2];
+        c[1] += step[3];
+        if !(scale.is_finite() && scale > 0.5 && scale < 2.0) {
+            return None;
+        }
+        if iter == 2 {
+            // Drop outliers once the fit has settled.
+            let mut abs: Vec<f64> = residuals.iter().map(|r| r.abs()).collect();
+            abs.sort_by(f64::total_cmp);
+            let gate = (4.0 * 1.4826 * abs[abs.len() / 2]).max(0.25);
+            for (kp, r) in keep.iter_mut().zip(&residuals) {
+                *kp = r.abs() <= gate;
+            }
+        }
+        if iter > 3 && step[0].abs() < 1e-7 * k_max && step[2].abs() < 1e-5 && step[3].abs() < 1e-5
+        {
+            break;
+        }
+    }
+    Some(RimFit {
+        k_per_m: k,
+        scale,
+        centre: c,
+        rms_px: rms,
+        k_sigma_per_m: k_sigma,
+        used,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sense::camera::geometry::Side;
+
+    fn geometry(side: Side) -> CameraGeometry {
+        CameraGeometry {
+            width_px: 640,
+            height_px: 480,
+            focal_px: 1300.0,
+            distance_m: 0.8,
+            side,
+            principal_point_px: [319.5, 239.5],
+            phi_offset_rad: 0.4,
+            mirror: true,
+            radius_m: 0.1225,
+        }
+    }
+
+    #[test]
+    fn model_fit_recovers_k_and_centre_from_exact_rim_points() {
+        for side in [Side::Concave, Side::Convex] {
+            let g = geometry(side);
+            let (k, phi) = (4.4, 0.9);
+            // Exact rim points, shifted by (1.5, −2) px, scaled by 1.01.
+            let points: Vec<RimPoint> = (0..180)
+                .map(|n| {
+                    let psi = TAU * n as f64 / 180.0 + 0.01;
+                    let p = g
+                        .project_material(k, phi, 0.1225 * psi.cos(), 0.1225 * psi.sin())
+                        .unwrap();
+                    let px = [
+                        319.5 + 1.01 * (p[0] - 319.5) + 1.5,
+                        239.5 + 1.01 * (p[1] - 239.5) - 2.0,
+                    ];
+                    RimPoint {
+                        px,
+                        contrast: 100.0,
+                    }
+                })
+                .collect();
+            let fit = fit_model(&g, &points, phi, 3.0, [319.5, 239.5]).unwrap();
+            assert!((fit.k_per_m - k).abs() < 1e-3, "{side:?} {fit:?}");
+            assert!((fit.scale - 1.01).abs() < 1e-4, "{fit:?}");
+            assert!((fit.centre[0] - 321.0).abs() < 1e-4 && (fit.centre[1] - 237.5).abs() < 1e-4);
+            let h = harmonics(&points, [319.5, 239.5]).unwrap();
+            let c = h.fitted_centre();
+            assert!(
+                (c[0] - 321.0).abs() < 0.01 && (c[1] - 237.5).abs() < 0.01,
+                "{c:?}"
+            );
+        }
+    }
+}
