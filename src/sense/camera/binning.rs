@@ -25,7 +25,7 @@ pub struct Binned {
     pub saturated: usize,
     /// Pixels in the region.
     pub pixels: usize,
-    acc: Vec<u32>,
+    pub(crate) acc: Vec<u32>,
 }
 
 impl Binned {
@@ -39,28 +39,30 @@ impl Binned {
         self.ny = v1.saturating_sub(v0) / b;
         self.values.clear();
         self.values.resize(self.nx * self.ny, 0.0);
+        let width = self.nx * b;
         self.acc.clear();
-        self.acc.resize(self.nx, 0);
-        self.saturated = 0;
+        self.acc.resize(width, 0);
+        let mut saturated = 0u32;
         self.pixels = self.nx * self.ny * b * b;
         let inv = 1.0 / (b * b) as f32;
-        let width = self.nx * b;
         for j in 0..self.ny {
+            // Column sums over the cell's rows (vectorises), then b-wide sums.
             self.acc.iter_mut().for_each(|a| *a = 0);
             for dv in 0..b {
                 let row = &frame.row(v0 + j * b + dv)[u0..u0 + width];
-                self.saturated += row.iter().filter(|&&p| p >= SATURATED_GREY).count();
-                for (a, chunk) in self.acc.iter_mut().zip(row.chunks_exact(b)) {
-                    *a += chunk.iter().map(|&p| u32::from(p)).sum::<u32>();
+                for (a, &p) in self.acc.iter_mut().zip(row) {
+                    *a += u32::from(p);
+                    saturated += u32::from(p >= SATURATED_GREY);
                 }
             }
-            for (dst, a) in self.values[j * self.nx..(j + 1) * self.nx]
+            for (dst, chunk) in self.values[j * self.nx..(j + 1) * self.nx]
                 .iter_mut()
-                .zip(&self.acc)
+                .zip(self.acc.chunks_exact(b))
             {
-                *dst = *a as f32 * inv;
+                *dst = chunk.iter().sum::<u32>() as f32 * inv;
             }
         }
+        self.saturated = saturated as usize;
     }
 
     /// Cell (i, j)'s mean. Panics outside the grid.

@@ -21,7 +21,7 @@ use super::frame::{FrameError, GreyFrame};
 use super::geometry::{CameraGeometry, GeometryError, Side};
 use super::rim::{self, RimPoint};
 use super::shading;
-use super::symmetry::{self, Cell, Symmetry};
+use super::symmetry::RingModel;
 
 /// The estimator's settings (the speed–accuracy trade-off `precess bench vision` measures).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,10 +41,10 @@ pub struct EstimatorSettings {
 impl Default for EstimatorSettings {
     fn default() -> Self {
         Self {
-            cells_per_radius: 40.0,
+            cells_per_radius: 24.0,
             rim_rays: 180,
-            scan_angles: 9,
-            symmetry_iterations: 4,
+            scan_angles: 8,
+            symmetry_iterations: 8,
             shading_samples: [10, 48],
         }
     }
@@ -133,10 +133,16 @@ pub struct Estimator {
     dark: Vec<bool>,
     dark_tmp: Vec<bool>,
     rim: Vec<RimPoint>,
-    cells: Vec<Cell>,
     levels: Vec<f32>,
+    rings: RingModel,
 }
 
+/// The rim residuals of the two axes differ by at least this factor: the outline decides.
+const RIM_DECIDES: f64 = 1.5;
+/// The shading test's shares differ by at least this fraction of the larger: it decides.
+const SHADING_DECIDES: f64 = 0.1;
+/// The symmetry's σ floor against the outline, rad (0.03°).
+const SYMMETRY_FLOOR_RAD: f64 = 0.03 * PI / 180.0;
 /// Copper must be at least this grey level.
 const MIN_COPPER_GREY: f64 = 25.0;
 /// Largest share of saturated pixels in the region around the disk.
@@ -197,8 +203,8 @@ impl Estimator {
             dark: Vec::new(),
             dark_tmp: Vec::new(),
             rim: Vec::new(),
-            cells: Vec::new(),
             levels: Vec::new(),
+            rings: RingModel::default(),
         })
     }
 
@@ -351,23 +357,31 @@ impl Estimator {
                 }
             }
         }
-        // 5. The pair of axes.
-        // Inside the outline only: its sharp edge is the rim fit's (an interpolated step is
-        // no measure of symmetry).
-        symmetry::collect_cells(bn, &self.dark, c_cell, inner, &mut self.cells);
-        // The lines may cross off the centre: a light beside the camera moves the highlight.
-        let sym = Symmetry::new(bn, &self.dark, c_cell, &self.cells, 0.25 * inner);
-        let mirror = sym
-            .fit(self.settings.scan_angles, self.settings.symmetry_iterations)
+        // 5. The pair of axes, from the rings between the clamp and the outline (its sharp
+        //    edge is the rim fit's business).
+        let r_in = (0.15 * harm.mean_radius() / b as f64).max(2.0);
+        self.rings.sample(bn, &self.dark, c_cell, r_in, inner);
+        let mirror = self
+            .rings
+            .fit(self.settings.scan_angles, 1e-5)
             .ok_or(Unreadable::NoFit)?;
-        // 6. Which axis bends: the model rim for each, then the shading.
+        // 6. Which axis bends: the model rim for each (axis held near the symmetry's, within
+        //    its σ), then the shading.
         let k_guess = 0.5 / g.radius_m;
+        // The symmetry's σ counts the noise only: its model (even harmonics per ring on a
+        // binned grid) has a bias that matters where the anisotropy is weak, so its weight
+        // against the outline is halved and floored.
+        let sigma_sym = (2.0 * mirror.sigma_rad).hypot(SYMMETRY_FLOOR_RAD).min(0.05);
         let mut hyps = Vec::with_capacity(2);
         for beta in [mirror.beta_rad, mirror.beta_rad + FRAC_PI_2] {
-            let phi = g.material_angle_of(beta);
-            let Some(fit) = rim::fit_model(&g, &self.rim, phi, k_guess, centre) else {
+            let prior = rim::AxisPrior {
+                beta_rad: beta,
+                sigma_rad: sigma_sym,
+            };
+            let Some(fit) = rim::fit_model(&g, &self.rim, prior, k_guess, centre) else {
                 continue;
             };
+            let phi = g.material_angle_of(fit.beta_rad);
             let [rings, sectors] = self.settings.shading_samples;
             let share = shading::within_bin_share(
                 &g,
@@ -386,39 +400,56 @@ impl Estimator {
             [] => return Err(Unreadable::NoFit),
             [only] => *only,
             [a, b] => {
+                // The outline decides when one axis cannot explain it (from the convex side
+                // the outline is always shorter along e(φ); from the concave side it can be
+                // longer by at most 3L²/8d²): the other's k hits its bounds and fits badly.
                 let rim_ratio = a.1.rms_px.max(1e-6) / b.1.rms_px.max(1e-6);
-                let by_rim = if rim_ratio < 1.0 { *a } else { *b };
-                match (g.side, a.2, b.2) {
-                    // From the convex side the outline is always shorter along e(φ): the wrong
-                    // axis needs k < 0 and fits badly.
-                    (Side::Convex, _, _) if !(0.7..=1.0 / 0.7).contains(&rim_ratio) => by_rim,
-                    (_, Some(sa), Some(sb)) => {
-                        if (sa - sb).abs() < 0.02 {
-                            return Err(Unreadable::Ambiguous);
+                if !(1.0 / RIM_DECIDES..=RIM_DECIDES).contains(&rim_ratio) {
+                    if rim_ratio < 1.0 { *a } else { *b }
+                } else {
+                    // Else the shading: the right axis explains the grey levels by the
+                    // normal's angle alone.
+                    match (a.2, b.2) {
+                        (Some(sa), Some(sb)) => {
+                            if (sa - sb).abs() < SHADING_DECIDES * sa.max(sb) {
+                                return Err(Unreadable::Ambiguous);
+                            }
+                            if sa < sb { *a } else { *b }
                         }
-                        if sa < sb { *a } else { *b }
+                        _ => return Err(Unreadable::Ambiguous),
                     }
-                    _ => by_rim,
                 }
             }
             _ => unreachable!("two hypotheses at most"),
         };
         let (phi, fit, _) = choice;
+        if std::env::var("EST_DEBUG").is_ok() {
+            eprintln!(
+                "sym β {:.4}° σ {:.4}° contrast {:.3} rms {:.3} | rim β {:.4}° σ {:.4}° rms {:.3}",
+                mirror.beta_rad.to_degrees(),
+                mirror.sigma_rad.to_degrees(),
+                mirror.contrast,
+                mirror.rms_grey,
+                fit.beta_rad.to_degrees(),
+                fit.beta_sigma_rad.to_degrees(),
+                fit.rms_px
+            );
+        }
         if fit.rms_px > 0.03 * r0 {
             return Err(Unreadable::NoFit);
         }
-        // 7. Quality: the symmetry fit's precision against 0.1°, the outline's residual.
+        // 7. Quality: the axis' precision against 0.1°, the outline's share and residual.
         let sigma_ref = 0.1f64.to_radians();
-        let q_sym = 1.0 / (1.0 + (mirror.sigma_rad / sigma_ref).powi(2));
+        let q_phi = 1.0 / (1.0 + (fit.beta_sigma_rad / sigma_ref).powi(2));
         let q_rim = (self.rim.len() as f64 / self.settings.rim_rays as f64).min(1.0)
             / (1.0 + (fit.rms_px / 0.5).powi(2));
-        let quality = (q_sym * q_rim).clamp(1e-6, 1.0);
+        let quality = (q_phi * q_rim).clamp(1e-6, 1.0);
         Ok(Estimate {
             phi_rad: Some(phi.rem_euclid(PI)),
             k_per_m: Some(fit.k_per_m),
             quality,
             unreadable: None,
-            phi_sigma_rad: mirror.sigma_rad,
+            phi_sigma_rad: fit.beta_sigma_rad,
             centre_px: fit.centre,
         })
     }

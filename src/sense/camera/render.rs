@@ -563,6 +563,32 @@ pub fn render_into(scene: &Scene, out: &mut [u8], stride: usize) -> Result<(), R
     Ok(())
 }
 
+/// The frame before noise and quantisation (tests: derivatives of the image).
+#[doc(hidden)]
+pub fn render_linear_for_tests(scene: &Scene) -> Vec<f64> {
+    let g = scene.geometry;
+    let (w, h) = (g.width_px as usize, g.height_px as usize);
+    let caster = Caster::new(scene);
+    let mut linear = vec![0.0f32; w * h];
+    let n = 4usize;
+    for y in 0..h {
+        for x in 0..w {
+            let mut sum = 0.0;
+            for sj in 0..n {
+                for si in 0..n {
+                    let du = (si as f64 + 0.5) / n as f64 - 0.5;
+                    let dv = (sj as f64 + 0.5) / n as f64 - 0.5;
+                    sum += caster.radiance(x as f64 + du, y as f64 + dv);
+                }
+            }
+            linear[y * w + x] = (sum / 16.0) as f32;
+        }
+    }
+    apply_vignetting_and_gain(&mut linear, &g, scene.degradations);
+    blur(&mut linear, w, h, scene.degradations.blur_px);
+    linear.iter().map(|&v| f64::from(v)).collect()
+}
+
 fn paint_occluder(linear: &mut [f32], w: usize, h: usize, o: &Occluder, n: usize) {
     for y in 0..h {
         for x in 0..w {

@@ -91,7 +91,7 @@ pub fn measure(
             continue;
         }
         let mid = 0.5 * (inside + outside);
-        let Some(edge) = crossing(&at, cross + 3.0, cross - 3.0, 0.25, mid) else {
+        let Some(edge) = crossing(&at, cross + 2.5, cross - 2.5, 0.5, mid) else {
             continue;
         };
         out.push(RimPoint {
@@ -295,83 +295,99 @@ fn harmonics_about(points: &[RimPoint], centre: [f64; 2]) -> Option<Harmonics> {
     result
 }
 
-/// The model rim fit at a fixed axis: curvature, scale and centre.
+/// The model rim fit: axis, curvature, scale and centre.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RimFit {
+    /// Image angle of the bending direction e(φ), rad.
+    pub beta_rad: f64,
+    /// Its standard deviation (rim and prior together), rad.
+    pub beta_sigma_rad: f64,
     /// Curvature k, 1/m.
     pub k_per_m: f64,
+    /// Standard deviation of k from the fit, 1/m.
+    pub k_sigma_per_m: f64,
     /// Image scale relative to the configured focal length and distance.
     pub scale: f64,
     /// The disk centre's image, pixels.
     pub centre: [f64; 2],
-    /// Rms residual, pixels.
+    /// Rms residual of the rim points, pixels.
     pub rms_px: f64,
-    /// Standard deviation of k from the fit, 1/m.
-    pub k_sigma_per_m: f64,
     /// Points used.
     pub used: usize,
 }
 
-/// Number of rim points of the model polygon.
-const POLYGON: usize = 256;
+/// Samples of a quarter of the rim profile.
+const QUARTER: usize = 96;
 
-/// The projected rim of the cylinder (k, φ) as radii at image angles, relative to the
-/// principal point: angles increasing (unwrapped from the first), radii in pixels.
-struct RimPolygon {
-    angles: [f64; POLYGON + 1],
-    radii: [f64; POLYGON + 1],
+/// The projected rim of the cylinder of curvature k bending along the image direction t = 0
+/// (camera on the axis: any other φ rotates it): radius against the image angle t relative
+/// to e(φ)'s image, over a quarter turn (the profile is even and π-periodic).
+struct RimProfile {
+    angles: [f64; QUARTER + 1],
+    radii: [f64; QUARTER + 1],
 }
 
-impl RimPolygon {
-    fn new(g: &CameraGeometry, k: f64, phi: f64) -> Option<Self> {
-        let mut angles = [0.0; POLYGON + 1];
-        let mut radii = [0.0; POLYGON + 1];
-        let pp = g.principal_point_px;
-        for (m, (a, r)) in angles.iter_mut().zip(radii.iter_mut()).enumerate() {
-            // Material angles that appear at uniform image angles on a flat disk.
-            let beta = TAU * m as f64 / POLYGON as f64;
-            let psi = g.material_angle_of(beta);
-            let p = g.project_material(k, phi, g.radius_m * psi.cos(), g.radius_m * psi.sin())?;
-            let (ang, rad) = polar(p, pp);
+impl RimProfile {
+    fn new(g: &CameraGeometry, k: f64) -> Option<Self> {
+        let g0 = CameraGeometry {
+            phi_offset_rad: 0.0,
+            mirror: false,
+            principal_point_px: [0.0, 0.0],
+            ..*g
+        };
+        let mut angles = [0.0; QUARTER + 1];
+        let mut radii = [0.0; QUARTER + 1];
+        for (i, (a, r)) in angles.iter_mut().zip(radii.iter_mut()).enumerate() {
+            let psi = std::f64::consts::FRAC_PI_2 * i as f64 / QUARTER as f64;
+            let p = g0.project_material(k, 0.0, g.radius_m * psi.cos(), g.radius_m * psi.sin())?;
+            let (ang, rad) = polar(p, [0.0, 0.0]);
             *a = ang;
             *r = rad;
         }
-        // Unwrap to increasing angles starting near 0.
-        let mut prev = angles[0];
-        for a in angles.iter_mut().skip(1) {
-            while *a < prev {
-                *a += TAU;
-            }
-            prev = *a;
-        }
+        angles[0] = 0.0;
+        angles[QUARTER] = std::f64::consts::FRAC_PI_2;
         Some(Self { angles, radii })
     }
 
-    /// The radius at image angle `beta`.
-    fn radius_at(&self, beta: f64) -> f64 {
-        let start = self.angles[0];
-        let b = start + (beta - start).rem_euclid(TAU);
-        // Near-uniform angles: start from the uniform index and walk.
-        let mut m = (((b - start) / TAU) * POLYGON as f64) as usize;
-        m = m.min(POLYGON - 1);
-        while m > 0 && self.angles[m] > b {
-            m -= 1;
+    /// Radius and its derivative in t at image angle `t` from e(φ)'s image.
+    fn radius_at(&self, t: f64) -> (f64, f64) {
+        let half = std::f64::consts::PI;
+        let mut u = t.rem_euclid(half);
+        let mut sign = 1.0;
+        if u > std::f64::consts::FRAC_PI_2 {
+            u = half - u;
+            sign = -1.0;
         }
-        while m < POLYGON - 1 && self.angles[m + 1] < b {
-            m += 1;
+        let mut i = ((u / std::f64::consts::FRAC_PI_2) * QUARTER as f64) as usize;
+        i = i.min(QUARTER - 1);
+        while i > 0 && self.angles[i] > u {
+            i -= 1;
         }
-        let (a0, a1) = (self.angles[m], self.angles[m + 1]);
-        let t = if a1 > a0 { (b - a0) / (a1 - a0) } else { 0.0 };
-        self.radii[m] + t * (self.radii[m + 1] - self.radii[m])
+        while i < QUARTER - 1 && self.angles[i + 1] < u {
+            i += 1;
+        }
+        let (a0, a1) = (self.angles[i], self.angles[i + 1]);
+        let slope = (self.radii[i + 1] - self.radii[i]) / (a1 - a0).max(1e-15);
+        (self.radii[i] + slope * (u - a0), sign * slope)
     }
 }
 
-/// Fits k (in (0, 2/L]), the scale and the centre so that the projected rim of the
-/// cylinder at axis `phi_rad` passes through `points`. `k0`, `centre0` start the fit.
+/// A prior on the axis' image angle (from the symmetry), rad.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisPrior {
+    /// Mean.
+    pub beta_rad: f64,
+    /// Standard deviation.
+    pub sigma_rad: f64,
+}
+
+/// Fits the axis' image angle, k (in (0, 2/L]), the scale and the centre so that the
+/// projected rim passes through `points`, with the axis held near `prior`. `k0`, `centre0`
+/// start the fit.
 pub fn fit_model(
     g: &CameraGeometry,
     points: &[RimPoint],
-    phi_rad: f64,
+    prior: AxisPrior,
     k0: f64,
     centre0: [f64; 2],
 ) -> Option<RimFit> {
@@ -380,36 +396,39 @@ pub fn fit_model(
     }
     let k_max = 2.0 / g.radius_m;
     let mut k = k0.clamp(0.05 * k_max, k_max);
+    let mut beta = prior.beta_rad;
     let mut scale = 1.0;
     let mut c = centre0;
     let mut keep = vec![true; points.len()];
-    let mut rms = f64::INFINITY;
-    let mut k_sigma = f64::INFINITY;
-    let mut used = 0;
     let dk = 1e-4 * k_max;
-    for iter in 0..12 {
-        let poly = RimPolygon::new(g, k, phi_rad)?;
-        let poly_k = RimPolygon::new(g, k + dk, phi_rad)?;
-        let mut ata = [[0.0; 4]; 4];
-        let mut atb = [0.0; 4];
+    // The rim points' σ, from the residuals (set after the first pass).
+    let mut sigma_px: f64 = 0.2;
+    let mut out = None;
+    for iter in 0..8 {
+        let prof = RimProfile::new(g, k)?;
+        let prof_k = RimProfile::new(g, k + dk)?;
+        let mut ata = [[0.0; 5]; 5];
+        let mut atb = [0.0; 5];
         let mut ss = 0.0;
-        used = 0;
+        let mut used = 0;
         let mut residuals = Vec::with_capacity(points.len());
+        let w = 1.0 / (sigma_px * sigma_px);
         for (p, &kp) in points.iter().zip(&keep) {
-            let (beta, rho) = polar(p.px, c);
-            let model = poly.radius_at(beta);
+            let (ang, rho) = polar(p.px, c);
+            let t = ang - beta;
+            let (model, slope) = prof.radius_at(t);
             let r = rho - scale * model;
             residuals.push(r);
             if !kp {
                 continue;
             }
-            let jk = -scale * (poly_k.radius_at(beta) - model) / dk;
-            let row = [jk, -model, -beta.cos(), beta.sin()];
-            for i in 0..4 {
-                for j in 0..4 {
-                    ata[i][j] += row[i] * row[j];
+            let jk = -scale * (prof_k.radius_at(t).0 - model) / dk;
+            let row = [scale * slope, jk, -model, -ang.cos(), ang.sin()];
+            for i in 0..5 {
+                for j in 0..5 {
+                    ata[i][j] += w * row[i] * row[j];
                 }
-                atb[i] -= row[i] * r;
+                atb[i] -= w * row[i] * r;
             }
             ss += r * r;
             used += 1;
@@ -417,42 +436,57 @@ pub fn fit_model(
         if used < 16 {
             return None;
         }
-        rms = (ss / used as f64).sqrt();
+        // The prior on β.
+        let wp = 1.0 / (prior.sigma_rad * prior.sigma_rad).max(1e-30);
+        let rp = beta - prior.beta_rad;
+        ata[0][0] += wp;
+        atb[0] -= wp * rp;
+        let rms = (ss / used as f64).sqrt();
         let step = solve_spd(&ata, &atb)?;
-        let dof = (used as f64 - 4.0).max(1.0);
-        // Standard deviation of k: σ² (JᵀJ)⁻¹ₖₖ, from the inverse's first column.
-        if let Some(col) = solve_spd(&ata, &[1.0, 0.0, 0.0, 0.0]) {
-            k_sigma = (ss / dof * col[0]).sqrt();
-        }
-        k = (k + step[0]).clamp(0.02 * k_max, k_max);
-        scale += step[1];
-        c[0] += step[2];
-        c[1] += step[3];
+        let var = |i: usize| {
+            let mut e = [0.0; 5];
+            e[i] = 1.0;
+            solve_spd(&ata, &e).map_or(f64::INFINITY, |col| col[i].max(0.0).sqrt())
+        };
+        beta += step[0].clamp(-0.05, 0.05);
+        k = (k + step[1]).clamp(0.02 * k_max, k_max);
+        scale += step[2];
+        c[0] += step[3];
+        c[1] += step[4];
         if !(scale.is_finite() && scale > 0.5 && scale < 2.0) {
             return None;
         }
-        if iter == 2 {
-            // Drop outliers once the fit has settled.
+        out = Some(RimFit {
+            beta_rad: beta,
+            beta_sigma_rad: var(0),
+            k_per_m: k,
+            k_sigma_per_m: var(1),
+            scale,
+            centre: c,
+            rms_px: rms,
+            used,
+        });
+        if iter == 1 {
+            // Drop outliers and weigh the rim by its own scatter once the fit has settled.
             let mut abs: Vec<f64> = residuals.iter().map(|r| r.abs()).collect();
             abs.sort_by(f64::total_cmp);
-            let gate = (4.0 * 1.4826 * abs[abs.len() / 2]).max(0.25);
+            let mad = 1.4826 * abs[abs.len() / 2];
+            let gate = (4.0 * mad).max(0.25);
             for (kp, r) in keep.iter_mut().zip(&residuals) {
                 *kp = r.abs() <= gate;
             }
+            sigma_px = mad.max(0.01);
         }
-        if iter > 3 && step[0].abs() < 1e-7 * k_max && step[2].abs() < 1e-5 && step[3].abs() < 1e-5
+        if iter > 1
+            && step[0].abs() < 2e-6
+            && step[1].abs() < 1e-5 * k_max
+            && step[3].abs() < 1e-3
+            && step[4].abs() < 1e-3
         {
             break;
         }
     }
-    Some(RimFit {
-        k_per_m: k,
-        scale,
-        centre: c,
-        rms_px: rms,
-        k_sigma_per_m: k_sigma,
-        used,
-    })
+    out
 }
 
 #[cfg(test)]
@@ -496,7 +530,13 @@ mod tests {
                     }
                 })
                 .collect();
-            let fit = fit_model(&g, &points, phi, 3.0, [319.5, 239.5]).unwrap();
+            let prior = AxisPrior {
+                beta_rad: g.image_angle_of(phi) + 0.01,
+                sigma_rad: 1.0,
+            };
+            let fit = fit_model(&g, &points, prior, 3.0, [319.5, 239.5]).unwrap();
+            let db = (fit.beta_rad - g.image_angle_of(phi)).rem_euclid(std::f64::consts::PI);
+            assert!(db.min(std::f64::consts::PI - db) < 1e-5, "{side:?} {fit:?}");
             assert!((fit.k_per_m - k).abs() < 1e-3, "{side:?} {fit:?}");
             assert!((fit.scale - 1.01).abs() < 1e-4, "{fit:?}");
             assert!((fit.centre[0] - 321.0).abs() < 1e-4 && (fit.centre[1] - 237.5).abs() < 1e-4);
