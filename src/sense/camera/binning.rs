@@ -80,16 +80,6 @@ impl Binned {
         ]
     }
 
-    /// Pixel position of the continuous cell coordinates (x, y).
-    pub fn pixel_of(&self, x: f64, y: f64) -> [f64; 2] {
-        let b = self.factor as f64;
-        let half = (b - 1.0) / 2.0;
-        [
-            self.origin[0] as f64 + half + x * b,
-            self.origin[1] as f64 + half + y * b,
-        ]
-    }
-
     /// Bilinear interpolation at cell coordinates (x, y) with its gradient (∂/∂x, ∂/∂y);
     /// `None` outside the grid's cell centres.
     #[inline]
@@ -136,7 +126,6 @@ mod tests {
         assert_eq!((b.nx, b.ny), (4, 3));
         // Cell 0 covers u = 1, 2: mean 15.
         assert_eq!(b.at(0, 0), 15.0);
-        assert_eq!(b.pixel_of(0.0, 0.0), [1.5, 0.5]);
         assert_eq!(b.cell_of(1.5, 0.5), [0.0, 0.0]);
         let (v, gx, gy) = b.sample(0.5, 0.5).unwrap();
         assert!((v - 25.0).abs() < 1e-9 && (gx - 20.0).abs() < 1e-9 && gy.abs() < 1e-9);

@@ -18,7 +18,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use super::binning::Binned;
 use super::frame::{FrameError, GreyFrame};
-use super::geometry::{CameraGeometry, GeometryError, Side};
+use super::geometry::{CameraGeometry, GeometryError};
 use super::rim::{self, RimPoint};
 use super::shading;
 use super::symmetry::RingModel;
@@ -328,7 +328,9 @@ impl Estimator {
         let centre = harm.fitted_centre();
         // 4. Dark cells inside the disk (patches, clamp), dilated by one cell.
         let c_cell = bn.cell_of(centre[0], centre[1]);
-        let inner = (harm.mean_radius() * (1.0 - 0.06)) / b as f64 - 1.5;
+        // The copper reaches to 3 px (blur) inside the outline's smallest radius; a sample
+        // reads the cells around it.
+        let inner = (harm.min_radius() - 3.0) / b as f64 - 1.0;
         let (nx, ny) = (bn.nx, bn.ny);
         self.dark_tmp.clear();
         self.dark_tmp.resize(nx * ny, false);
@@ -423,18 +425,6 @@ impl Estimator {
             _ => unreachable!("two hypotheses at most"),
         };
         let (phi, fit, _) = choice;
-        if std::env::var("EST_DEBUG").is_ok() {
-            eprintln!(
-                "sym β {:.4}° σ {:.4}° contrast {:.3} rms {:.3} | rim β {:.4}° σ {:.4}° rms {:.3}",
-                mirror.beta_rad.to_degrees(),
-                mirror.sigma_rad.to_degrees(),
-                mirror.contrast,
-                mirror.rms_grey,
-                fit.beta_rad.to_degrees(),
-                fit.beta_sigma_rad.to_degrees(),
-                fit.rms_px
-            );
-        }
         if fit.rms_px > 0.03 * r0 {
             return Err(Unreadable::NoFit);
         }

@@ -23,11 +23,20 @@ use super::geometry::{CameraGeometry, Side};
 use crate::model::geometry::embed_point_m;
 
 /// How the scene is lit and how bright it is (grey levels before gain and vignetting).
+///
+/// The light is a ring of `ring_lamps` point lamps of radius `ring_radius_m` around
+/// `light_offset_m` (a ring light on the lens), or one lamp there when the radius is 0.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Lighting {
-    /// The point light's position relative to the camera centre, m: (right, up) in the
-    /// image's directions (+u, −v), and toward the shell along the optical axis.
+    /// The light's centre relative to the camera centre, m: (right, up) in the image's
+    /// directions (+u, −v), and toward the shell along the optical axis.
     pub light_offset_m: [f64; 3],
+    /// The ring's radius, m (0: a single lamp).
+    pub ring_radius_m: f64,
+    /// Lamps on the ring (at least 1).
+    pub ring_lamps: u32,
+    /// Relative lamp-to-lamp brightness spread of the ring, in [0, 0.5] (a fixed pattern).
+    pub ring_unevenness: f64,
     /// Copper's diffuse grey level for a surface facing the light from `distance_m`.
     pub diffuse_grey: f64,
     /// Copper's specular peak, grey levels, at the same distance.
@@ -41,14 +50,31 @@ pub struct Lighting {
 }
 
 impl Default for Lighting {
+    /// A 4 cm ring light of six lamps, ±10 % uneven, its centre 5 mm off the lens axis.
     fn default() -> Self {
         Self {
-            light_offset_m: [0.03, 0.02, 0.0],
+            light_offset_m: [0.004, -0.003, 0.0],
+            ring_radius_m: 0.04,
+            ring_lamps: 6,
+            ring_unevenness: 0.1,
             diffuse_grey: 135.0,
             specular_grey: 85.0,
             shininess: 40.0,
             ambient_grey: 6.0,
             background_grey: 14.0,
+        }
+    }
+}
+
+impl Lighting {
+    /// One lamp at `offset_m` (right, up) beside the lens, the other values the default's.
+    pub fn lamp_beside_camera(offset_m: [f64; 2]) -> Self {
+        Self {
+            light_offset_m: [offset_m[0], offset_m[1], 0.0],
+            ring_radius_m: 0.0,
+            ring_lamps: 1,
+            ring_unevenness: 0.0,
+            ..Self::default()
         }
     }
 }
@@ -205,7 +231,8 @@ struct Caster {
     cos_off: f64,
     sin_off: f64,
     mirror: f64,
-    light_world: [f64; 3],
+    /// The lamps (world positions) and their shares of the light.
+    lamps: Vec<([f64; 3], f64)>,
     lighting: Lighting,
     markings: Markings,
     patch_axes: [(f64, f64); 3],
@@ -237,7 +264,7 @@ impl Caster {
             cos_off,
             sin_off,
             mirror,
-            light_world: [0.0; 3],
+            lamps: Vec::new(),
             lighting: scene.lighting,
             markings: scene.markings,
             patch_axes: scene
@@ -246,9 +273,26 @@ impl Caster {
                 .map(|d| (d.cos(), d.sin())),
             shell: scene.shell_visible,
         };
-        let [right, up, toward] = scene.lighting.light_offset_m;
-        let [lx, ly] = c.screen_to_world(right, up);
-        c.light_world = [lx, ly, g.distance_m - toward];
+        let l = &scene.lighting;
+        let [right, up, toward] = l.light_offset_m;
+        let n = if l.ring_radius_m > 0.0 {
+            l.ring_lamps.max(1)
+        } else {
+            1
+        };
+        let mut total = 0.0;
+        for i in 0..n {
+            let a = std::f64::consts::TAU * f64::from(i) / f64::from(n);
+            let (dr, du) = (l.ring_radius_m * a.cos(), l.ring_radius_m * a.sin());
+            let [lx, ly] = c.screen_to_world(right + dr, up + du);
+            // A fixed uneven pattern: lamp i is (1 + u·sin(2.4 i + 0.7)) bright.
+            let share = 1.0 + l.ring_unevenness * (2.4 * f64::from(i) + 0.7).sin();
+            total += share;
+            c.lamps.push(([lx, ly, g.distance_m - toward], share));
+        }
+        for lamp in &mut c.lamps {
+            lamp.1 /= total;
+        }
         c
     }
 
@@ -366,22 +410,26 @@ impl Caster {
         };
         let p = hit.point;
         let n = hit.normal;
-        let to_light = sub(self.light_world, p);
-        let r2 = dot(to_light, to_light);
-        let l_hat = scale(to_light, 1.0 / r2.sqrt());
         let to_eye = sub([0.0, 0.0, self.g.distance_m], p);
         let v_hat = scale(to_eye, 1.0 / dot(to_eye, to_eye).sqrt());
-        let h = add(l_hat, v_hat);
-        let h_hat = scale(h, 1.0 / dot(h, h).sqrt());
-        let irradiance = self.g.distance_m * self.g.distance_m / r2;
-        let diffuse = dot(n, l_hat).max(0.0);
-        let spec = if specular > 0.0 && diffuse > 0.0 {
-            dot(n, h_hat).max(0.0).powf(l.shininess)
-        } else {
-            0.0
-        };
-        l.ambient_grey * albedo
-            + irradiance * (l.diffuse_grey * albedo * diffuse + l.specular_grey * specular * spec)
+        let d2 = self.g.distance_m * self.g.distance_m;
+        let mut lit = 0.0;
+        for &(lamp, share) in &self.lamps {
+            let to_light = sub(lamp, p);
+            let r2 = dot(to_light, to_light);
+            let l_hat = scale(to_light, 1.0 / r2.sqrt());
+            let h = add(l_hat, v_hat);
+            let h_hat = scale(h, 1.0 / dot(h, h).sqrt());
+            let diffuse = dot(n, l_hat).max(0.0);
+            let spec = if specular > 0.0 && diffuse > 0.0 {
+                dot(n, h_hat).max(0.0).powf(l.shininess)
+            } else {
+                0.0
+            };
+            lit += share * d2 / r2
+                * (l.diffuse_grey * albedo * diffuse + l.specular_grey * specular * spec);
+        }
+        l.ambient_grey * albedo + lit
     }
 }
 
@@ -470,6 +518,24 @@ fn validate(scene: &Scene) -> Result<(), RenderError> {
         l.shininess,
         within(l.shininess, 1.0, 1.0e5),
         "must lie in [1, 1e5]",
+    )?;
+    check(
+        "ring_radius_m",
+        l.ring_radius_m,
+        within(l.ring_radius_m, 0.0, 0.5 * g.distance_m),
+        "must lie in [0, distance/2]",
+    )?;
+    check(
+        "ring_lamps",
+        f64::from(l.ring_lamps),
+        (1..=64).contains(&l.ring_lamps),
+        "must lie in 1..=64",
+    )?;
+    check(
+        "ring_unevenness",
+        l.ring_unevenness,
+        within(l.ring_unevenness, 0.0, 0.5),
+        "must lie in [0, 0.5]",
     )?;
     for x in l.light_offset_m {
         check(

@@ -156,10 +156,22 @@ impl Harmonics {
         self.coeffs[0]
     }
 
-    /// The image angle of the outline's long axis, and the ellipticity 2·|a2 + i b2|/a0.
-    pub fn ellipse(&self) -> (f64, f64) {
-        let (a2, b2) = (self.coeffs[3], self.coeffs[4]);
-        (0.5 * b2.atan2(a2), 2.0 * a2.hypot(b2) / self.coeffs[0])
+    /// The smallest radius of the fitted outline about its fitted centre (the even
+    /// harmonics at 128 angles), pixels.
+    pub fn min_radius(&self) -> f64 {
+        (0..128)
+            .map(|i| {
+                let beta = TAU * i as f64 / 128.0;
+                let c = &self.coeffs;
+                c[0] + (1..=2)
+                    .map(|n| {
+                        let m = 2 * n;
+                        let (s, co) = (m as f64 * beta).sin_cos();
+                        c[2 * m - 1] * co + c[2 * m] * s
+                    })
+                    .sum::<f64>()
+            })
+            .fold(f64::INFINITY, f64::min)
     }
 }
 
