@@ -31,6 +31,10 @@ pub enum IdentifyCommand {
     /// angle series φ(t) under the cardioid law (CSV `t_phase_rad,phi_rad`, φ mod π), with
     /// uncertainties from the Jacobian, residuals and a figure.
     Precession(super::identify_precession::PrecessionArgs),
+    /// The camera's `phi_offset_rad`, `mirror` and `principal_point_px` from a clip of the
+    /// shell at rest in configuration (a) (φ = 0) and, for the mirror, a clip of a turn in a
+    /// known sense (--motion, --motion-sign); written into a config that includes CONFIG.
+    Camera(super::identify_camera::CameraArgs),
 }
 
 /// Options shared by both subcommands.
@@ -101,6 +105,7 @@ pub fn run(cmd: IdentifyCommand) -> CliResult {
         IdentifyCommand::Curvature(a) => curvature(a),
         IdentifyCommand::Alpha(a) => alpha(a),
         IdentifyCommand::Precession(a) => super::identify_precession::run(a),
+        IdentifyCommand::Camera(a) => super::identify_camera::run(a),
     }
 }
 

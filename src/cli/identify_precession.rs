@@ -12,6 +12,7 @@ use serde::Serialize;
 
 use precess::config::Config;
 use precess::experiment::axis_series::{fit_figure, parse_axis_csv};
+use precess::experiment::track_csv::{is_track_csv, parse_track_csv};
 use precess::model::precession_fit::{FitParameter, PrecessionModel, fit_precession};
 
 use super::{CliError, CliResult};
@@ -19,9 +20,17 @@ use super::{CliError, CliResult};
 /// Arguments of `identify precession`.
 #[derive(Args, Debug)]
 pub struct PrecessionArgs {
-    /// The measured series: CSV with the columns t_phase_rad,phi_rad (φ an axis, mod π).
+    /// The measured series: CSV with the columns t_phase_rad,phi_rad (φ an axis, mod π), or
+    /// the CSV of `precess track` (t_s,phi_rad,k_per_m,quality) with --rate-rad-per-s.
     #[arg(long)]
     csv: PathBuf,
+    /// For a `precess track` CSV: the run's rate ω, rad/s (a number or e.g. "pi/150"); the
+    /// phase of each frame is t = phase0 + ω·t_s.
+    #[arg(long, allow_hyphen_values = true, value_name = "OMEGA")]
+    rate_rad_per_s: Option<String>,
+    /// For a `precess track` CSV: the run's phase at t_s = 0, rad (default 0).
+    #[arg(long, allow_hyphen_values = true, value_name = "T0")]
+    phase0_rad: Option<String>,
     /// The cardioid amplitude V̄ of the measurement, volts (> 0).
     #[arg(long, allow_hyphen_values = true)]
     amplitude: f64,
@@ -119,8 +128,36 @@ pub fn run(a: PrecessionArgs) -> CliResult {
     let csv_name = a.csv.display().to_string();
     let text = std::fs::read_to_string(&a.csv)
         .map_err(|e| CliError::bad_input(format!("--csv {csv_name}: cannot read: {e}")))?;
-    let series =
-        parse_axis_csv(&text).map_err(|e| CliError::bad_input(format!("{csv_name}: {e}")))?;
+    let angle = |flag: &str, v: &str| {
+        precess::config::angle::parse_angle(v).ok_or_else(|| {
+            CliError::bad_input(format!(
+                "{flag} {v}: not an angle: give a number or a multiple of pi such as \"pi/150\""
+            ))
+        })
+    };
+    let series = if is_track_csv(&text) {
+        let Some(rate) = &a.rate_rad_per_s else {
+            return Err(CliError::bad_input(format!(
+                "--csv {csv_name}: a `precess track` CSV (column t_s): give --rate-rad-per-s \
+                 (and --phase0-rad, default 0) to turn t_s into the law's phase"
+            )));
+        };
+        let rate = angle("--rate-rad-per-s", rate)?;
+        let phase0 = match &a.phase0_rad {
+            Some(p) => angle("--phase0-rad", p)?,
+            None => 0.0,
+        };
+        parse_track_csv(&text, rate, phase0)
+            .map_err(|e| CliError::bad_input(format!("{csv_name}: {e}")))?
+    } else {
+        if a.rate_rad_per_s.is_some() || a.phase0_rad.is_some() {
+            return Err(CliError::bad_input(format!(
+                "--rate-rad-per-s and --phase0-rad apply to a `precess track` CSV (column t_s); \
+                 {csv_name} gives the phase itself (t_phase_rad)"
+            )));
+        }
+        parse_axis_csv(&text).map_err(|e| CliError::bad_input(format!("{csv_name}: {e}")))?
+    };
     let model = PrecessionModel {
         shell,
         actuators,

@@ -3,7 +3,9 @@
 use clap::{CommandFactory, Parser, Subcommand};
 
 mod bench_servo;
+mod bench_vision;
 mod identify;
+mod identify_camera;
 mod identify_precession;
 mod logging;
 mod progress;
@@ -14,6 +16,7 @@ mod scene;
 mod sweep;
 #[cfg(debug_assertions)]
 mod test_hooks;
+mod track;
 mod uc;
 
 /// Exit code for bad input (config, argument, file).
@@ -100,6 +103,9 @@ enum Command {
     Identify(identify::IdentifyCommand),
     /// One lab scene of the model: an SVG figure, a CSV and a JSON summary in --out DIR.
     Scene(scene::SceneArgs),
+    /// The axis φ, the curvature k and a quality per frame of a top-view video (YUV4MPEG2
+    /// file or `-`), as a CSV `t_s,phi_rad,k_per_m,quality` for `identify precession --csv`.
+    Track(track::TrackArgs),
     /// Print a shell completion script for SHELL on stdout (e.g. `precess completions bash
     /// > ~/.local/share/bash-completion/completions/precess`).
     Completions {
@@ -162,6 +168,7 @@ pub fn main() -> i32 {
         Command::Bench(c) => uc::run_bench(c),
         Command::Identify(c) => identify::run(c),
         Command::Scene(a) => scene::run(a),
+        Command::Track(a) => track::run(a),
         Command::Log(LogCommand::Summary { file, json }) => match precess::log::summarize(&file) {
             Ok(s) => {
                 if json {

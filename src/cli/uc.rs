@@ -72,6 +72,10 @@ pub enum BenchCommand {
     /// The servo's speed against error in virtual time: steps, hold, tracking against the
     /// axis rate; open loop, feedforward, feedback; two sensors, five plants, both shapes.
     Servo(super::bench_servo::BenchServoArgs),
+    /// The camera estimator's accuracy against its speed on rendered frames: both sides,
+    /// 0.5–2 m, the disk filling 40–90 % of the image, gains ±30 %, noise, blur; a table per
+    /// setting, per case and per light position (SVG and JSON with --out).
+    Vision(super::bench_vision::BenchVisionArgs),
 }
 
 /// Arguments of `bench loop`.
@@ -419,6 +423,7 @@ fn fixed_or_sci(x: f64) -> String {
 pub fn run_bench(cmd: BenchCommand) -> CliResult {
     match cmd {
         BenchCommand::Servo(a) => super::bench_servo::run(a),
+        BenchCommand::Vision(a) => super::bench_vision::run(a),
         BenchCommand::Loop(a) => {
             if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 86_400.0) {
                 return Err(CliError::bad_input(format!(

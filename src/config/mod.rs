@@ -19,6 +19,7 @@
 
 pub mod angle;
 mod backend;
+mod camera;
 pub mod embedded;
 mod error;
 mod live;
@@ -42,6 +43,7 @@ pub use backend::{
     DEFAULT_MAX_RECOVERIES, MAX_RECOVERIES_LIMIT, OnTrip, SerialConfig, SlcanConfig,
     calibration_from,
 };
+pub use camera::{CameraConfig, CameraSetup};
 pub use error::ConfigError;
 pub use live::LiveConfig;
 pub use servo::{
@@ -90,6 +92,9 @@ pub struct Config {
     /// `[plant]`: how the simulated shell differs from the model (sim backend, `hil-sim`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub plant: Option<PlantConfig>,
+    /// `[camera]`: the top-view camera (SPEC §12).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<CameraConfig>,
     /// Where each key came from (not part of the TOML).
     #[serde(skip)]
     pub provenance: Provenance,
@@ -349,8 +354,17 @@ impl Config {
         resolver: &dyn IncludeResolver,
         model_only: bool,
     ) -> Result<Config, ConfigError> {
-        let (mut table, prov) = source::load_merged(text, name, resolver)?;
-        let mut prov = prov;
+        let (table, prov) = source::load_merged(text, name, resolver)?;
+        Self::from_merged(table, prov, model_only)
+    }
+
+    /// The steps after merging: defaults for the model commands, angle strings, unknown
+    /// keys, deserialisation, validation.
+    fn from_merged(
+        mut table: Table,
+        mut prov: Provenance,
+        model_only: bool,
+    ) -> Result<Config, ConfigError> {
         if model_only && !table.contains_key("waveform") {
             let mut w = Table::new();
             w.insert("amplitude_v".into(), Value::Float(1500.0));
@@ -362,6 +376,7 @@ impl Config {
         }
         convert_angles(&mut table, &prov)?;
         servo::convert_angles(&mut table, &prov)?;
+        camera::convert_angles(&mut table, &prov)?;
         source_defaults_from_sweep(&mut table, &mut prov);
         check_unknown_keys(&table, "", &prov)?;
         for required in ["shell", "actuators", "waveform"] {
@@ -402,7 +417,8 @@ impl Config {
     /// Checks every range and consistency rule (containment, so NaN fails). Run by the loaders;
     /// call it again after changing a loaded config (e.g. a sweep point).
     pub fn validate(&self) -> Result<(), ConfigError> {
-        validate::validate(self)
+        validate::validate(self)?;
+        camera::validate(self)
     }
 
     /// The validated, merged config as TOML (no `include`; defaults written out). Loading
@@ -610,6 +626,7 @@ fn known_keys(path: &str) -> Option<&'static [&'static str]> {
         "servo" => fields_of::<ServoConfig>(),
         "sensor" => fields_of::<SensorConfig>(),
         "plant" => fields_of::<PlantConfig>(),
+        "camera" => fields_of::<CameraConfig>(),
         _ => return None,
     })
 }

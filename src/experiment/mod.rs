@@ -8,4 +8,5 @@ pub mod scene;
 pub mod servo_bench;
 pub mod svg;
 pub mod sweep;
+pub mod track_csv;
 pub mod vision_bench;

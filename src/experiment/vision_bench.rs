@@ -10,9 +10,10 @@
 use std::f64::consts::PI;
 use std::time::Instant;
 
+use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::sense::camera::render::{self, Scene};
+use crate::sense::camera::render::{self, Lighting, Scene};
 use crate::sense::camera::{CameraGeometry, Estimator, EstimatorSettings, GreyFrame, Side};
 
 /// The paper's disk radius L, m.
@@ -102,12 +103,14 @@ impl VisionCase {
         self.render_with(|_| {})
     }
 
-    /// Renders every frame after `adjust` changed its scene.
+    /// Renders every frame after `adjust` changed its scene (frames in parallel on the
+    /// rayon pool).
     pub fn render_with(
         &self,
-        adjust: impl Fn(&mut Scene),
+        adjust: impl Fn(&mut Scene) + Sync,
     ) -> Result<Vec<Vec<u8>>, render::RenderError> {
         (0..self.frames)
+            .into_par_iter()
             .map(|n| {
                 let mut s = self.scene(n);
                 adjust(&mut s);
@@ -202,91 +205,283 @@ pub fn evaluate(
     })
 }
 
+/// One estimator setting of the table.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SettingRow {
+    /// A short name (`cells 24, rays 180`).
+    pub name: String,
+    /// Cells across the disk's radius.
+    pub cells_per_radius: f64,
+    /// Rays of the outline.
+    pub rim_rays: usize,
+    /// Whether this is the estimator's default.
+    pub default: bool,
+    /// The worst case's RMS φ error, degrees.
+    pub phi_rms_worst_deg: f64,
+    /// RMS φ error over every frame of every case, degrees.
+    pub phi_rms_all_deg: f64,
+    /// Largest |φ error| over every frame, degrees.
+    pub phi_max_deg: f64,
+    /// Largest relative k error.
+    pub k_max_rel: f64,
+    /// Frames without φ.
+    pub unreadable: usize,
+    /// Mean estimator time per frame over every frame, ms (one thread).
+    pub ms_per_frame: f64,
+}
+
+/// One lighting of the sensitivity table (default estimator).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LightingRow {
+    /// The light (`ring 4 cm`, `lamp 2 cm beside`).
+    pub light: String,
+    /// The worst case's RMS φ error, degrees.
+    pub phi_rms_worst_deg: f64,
+    /// Largest |φ error|, degrees.
+    pub phi_max_deg: f64,
+    /// Largest relative k error.
+    pub k_max_rel: f64,
+    /// Frames without φ.
+    pub unreadable: usize,
+}
+
+/// The bench's results.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VisionBench {
+    /// Frames per case (a half-turn).
+    pub frames_per_case: usize,
+    /// Accuracy against speed, one row per setting.
+    pub settings: Vec<SettingRow>,
+    /// Every case with the default setting.
+    pub cases: Vec<CaseResult>,
+    /// The light's position against accuracy on the concave side at 0.5 m and 0.8 m and the
+    /// convex side at 0.8 m (disk filling 90 %).
+    pub lighting: Vec<LightingRow>,
+    /// Seconds spent rendering.
+    pub render_s: f64,
+}
+
+/// The settings of the table: the bin size and the outline's rays, one at a time around the
+/// default.
+pub fn standard_settings() -> Vec<(String, EstimatorSettings)> {
+    let d = EstimatorSettings::default();
+    let mut out = Vec::new();
+    for cells in [12.0, 16.0, 24.0, 32.0, 40.0] {
+        out.push((
+            format!("cells {cells}, rays {}", d.rim_rays),
+            EstimatorSettings {
+                cells_per_radius: cells,
+                ..d
+            },
+        ));
+    }
+    for rays in [90, 360] {
+        out.push((
+            format!("cells {}, rays {rays}", d.cells_per_radius),
+            EstimatorSettings {
+                rim_rays: rays,
+                ..d
+            },
+        ));
+    }
+    out
+}
+
+fn pooled(results: &[CaseResult]) -> (f64, f64, f64, f64, usize, f64) {
+    let (mut ss, mut n, mut max, mut k, mut unread, mut ms, mut frames) =
+        (0.0, 0usize, 0.0f64, 0.0f64, 0usize, 0.0, 0usize);
+    let mut worst = 0.0f64;
+    for r in results {
+        let read = r.frames - r.unreadable;
+        ss += r.phi_rms_deg * r.phi_rms_deg * read as f64;
+        n += read;
+        max = max.max(r.phi_max_deg);
+        k = k.max(r.k_max_rel);
+        unread += r.unreadable;
+        ms += r.ms_per_frame * r.frames as f64;
+        frames += r.frames;
+        worst = worst.max(r.phi_rms_deg);
+    }
+    (
+        worst,
+        (ss / n.max(1) as f64).sqrt(),
+        max,
+        k,
+        unread,
+        ms / frames.max(1) as f64,
+    )
+}
+
+/// Renders the cases and runs every setting over them, then the lighting rows.
+pub fn run_bench(
+    cases: &[VisionCase],
+    settings: &[(String, EstimatorSettings)],
+) -> Result<VisionBench, String> {
+    let t0 = Instant::now();
+    let rendered: Vec<Vec<Vec<u8>>> = cases
+        .iter()
+        .map(|c| c.render().map_err(|e| e.to_string()))
+        .collect::<Result<_, _>>()?;
+    let mut render_s = t0.elapsed().as_secs_f64();
+    let default = EstimatorSettings::default();
+    let mut rows = Vec::new();
+    let mut default_cases = Vec::new();
+    for (name, s) in settings {
+        let results: Vec<CaseResult> = cases
+            .iter()
+            .zip(&rendered)
+            .map(|(c, f)| evaluate(c, f, *s))
+            .collect::<Result<_, _>>()?;
+        let (worst, all, max, k, unread, ms) = pooled(&results);
+        rows.push(SettingRow {
+            name: name.clone(),
+            cells_per_radius: s.cells_per_radius,
+            rim_rays: s.rim_rays,
+            default: *s == default,
+            phi_rms_worst_deg: worst,
+            phi_rms_all_deg: all,
+            phi_max_deg: max,
+            k_max_rel: k,
+            unreadable: unread,
+            ms_per_frame: ms,
+        });
+        if *s == default {
+            default_cases = results;
+        }
+    }
+    if default_cases.is_empty() {
+        default_cases = cases
+            .iter()
+            .zip(&rendered)
+            .map(|(c, f)| evaluate(c, f, default))
+            .collect::<Result<_, _>>()?;
+    }
+    let frames = cases.first().map_or(12, |c| c.frames);
+    let light_cases = [
+        VisionCase::new(Side::Concave, 0.5, 0.9, PAPER_K_PER_M, frames),
+        VisionCase::new(Side::Concave, 0.8, 0.9, PAPER_K_PER_M, frames),
+        VisionCase::new(Side::Convex, 0.8, 0.9, PAPER_K_PER_M, frames),
+    ];
+    let mut lighting = Vec::new();
+    let lights: Vec<(String, Lighting)> =
+        std::iter::once(("ring 4 cm (default)".to_owned(), Lighting::default()))
+            .chain([0.0, 0.01, 0.02, 0.04].into_iter().map(|d| {
+                (
+                    format!("lamp {:.0} cm beside", d * 100.0),
+                    Lighting::lamp_beside_camera([d * 0.8, d * 0.6]),
+                )
+            }))
+            .collect();
+    for (name, light) in lights {
+        let t1 = Instant::now();
+        let mut results = Vec::new();
+        for c in &light_cases {
+            let f = c
+                .render_with(|s| s.lighting = light)
+                .map_err(|e| e.to_string())?;
+            results.push(evaluate(c, &f, default)?);
+        }
+        render_s += t1.elapsed().as_secs_f64();
+        let (worst, _, max, k, unread, _) = pooled(&results);
+        lighting.push(LightingRow {
+            light: name,
+            phi_rms_worst_deg: worst,
+            phi_max_deg: max,
+            k_max_rel: k,
+            unreadable: unread,
+        });
+    }
+    Ok(VisionBench {
+        frames_per_case: frames,
+        settings: rows,
+        cases: default_cases,
+        lighting,
+        render_s,
+    })
+}
+
+/// The figure: the worst case's RMS φ error against the estimator's time, one point per
+/// setting, as SVG.
+pub fn figure(bench: &VisionBench) -> Result<String, String> {
+    use plotters::prelude::*;
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, (800, 480)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let xs = bench.settings.iter().map(|r| r.ms_per_frame);
+        let ys = bench.settings.iter().map(|r| r.phi_rms_worst_deg);
+        let x1 = xs.fold(0.0f64, f64::max) * 1.2 + 0.1;
+        let y1 = ys.fold(0.1f64, f64::max) * 1.2;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                "bench vision: worst-case RMS phi error against estimator time",
+                ("sans-serif", 18),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..x1, 0.0..y1)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("estimator time per frame [ms]")
+            .y_desc("worst case RMS phi error [deg]")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(LineSeries::new(
+                [(0.0, 0.1), (x1, 0.1)],
+                RED.mix(0.6).stroke_width(1),
+            ))
+            .map_err(|e| e.to_string())?
+            .label("target 0.1 deg")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        for r in &bench.settings {
+            let color = if r.default { BLUE } else { BLACK };
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    (r.ms_per_frame, r.phi_rms_worst_deg),
+                    4,
+                    color.filled(),
+                )))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    r.name.clone(),
+                    (r.ms_per_frame, r.phi_rms_worst_deg),
+                    ("sans-serif", 12),
+                )))
+                .map_err(|e| e.to_string())?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(buf)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    #[ignore = "exploration: prints the accuracy table (cargo test --lib vision_explore -- --ignored --nocapture)"]
-    fn vision_explore() {
-        let frames: usize = std::env::var("VISION_FRAMES")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(12);
-        let light: f64 = std::env::var("VISION_LIGHT")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(1.0);
-        let spec: f64 = std::env::var("VISION_SPEC")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(1.0);
-        let only: Option<usize> = std::env::var("VISION_CASE")
-            .ok()
-            .and_then(|s| s.parse().ok());
-        for (ci, case) in standard_cases(frames).into_iter().enumerate() {
-            if only.is_some_and(|o| o != ci) {
-                continue;
-            }
-            let t0 = Instant::now();
-            let rendered = case
-                .render_with(|s| {
-                    s.lighting.light_offset_m = s.lighting.light_offset_m.map(|x| x * light);
-                    s.lighting.specular_grey *= spec;
-                })
-                .unwrap();
-            if only.is_some() {
-                let g = case.geometry;
-                let mut est = Estimator::new(g, EstimatorSettings::default()).unwrap();
-                for (n, data) in rendered.iter().enumerate() {
-                    let f = GreyFrame::new(data, 640, 480, 640).unwrap();
-                    let e = est.estimate(&f).unwrap();
-                    println!(
-                        "  phi {:7.3}° err {:+7.3}° k {:?} q {:.3} sigma {:.4}° c {:?}",
-                        case.phi_of(n).to_degrees(),
-                        e.phi_rad
-                            .map(|p| axis_error_rad(p, case.phi_of(n)).to_degrees())
-                            .unwrap_or(f64::NAN),
-                        e.k_per_m,
-                        e.quality,
-                        e.phi_sigma_rad.to_degrees(),
-                        e.centre_px
-                    );
-                }
-            }
-            let render_s = t0.elapsed().as_secs_f64();
-            let r = evaluate(&case, &rendered, EstimatorSettings::default()).unwrap();
-            println!(
-                "{:32} unread {:2} rms {:7.3}° max {:7.3}° k {:6.2}% {:6.3} ms  (render {:.2} s)",
-                r.case,
-                r.unreadable,
-                r.phi_rms_deg,
-                r.phi_max_deg,
-                100.0 * r.k_max_rel,
-                r.ms_per_frame,
-                render_s / frames as f64
-            );
+    fn cases_cover_both_sides_distances_and_fills() {
+        let cases = standard_cases(4);
+        assert!(cases.iter().any(|c| c.geometry.side == Side::Convex));
+        let d: Vec<f64> = cases.iter().map(|c| c.geometry.distance_m).collect();
+        assert!(d.contains(&0.5) && d.contains(&2.0));
+        for c in &cases {
+            let fill = 2.0 * c.geometry.flat_radius_px() / 480.0;
+            assert!((0.39..=0.91).contains(&fill), "{}", c.name);
+            assert!((0..4).all(|n| (0.7..=1.3).contains(&c.gain_of(n))));
         }
-    }
-}
-
-#[cfg(test)]
-mod pictures {
-    use super::*;
-
-    #[test]
-    #[ignore = "exploration: writes PGM pictures to /tmp"]
-    fn vision_pictures() {
-        for (name, side, d, fill) in [
-            ("cc08", Side::Concave, 0.8, 0.9),
-            ("cv08", Side::Convex, 0.8, 0.9),
-            ("cc05", Side::Concave, 0.5, 0.4),
-        ] {
-            let case = VisionCase::new(side, d, fill, PAPER_K_PER_M, 8);
-            let img = render::render(&case.scene(1)).unwrap();
-            let mut out = format!("P5\n640 480\n255\n").into_bytes();
-            out.extend_from_slice(&img);
-            std::fs::write(format!("/tmp/vis_{name}.pgm"), out).unwrap();
-        }
+        // Gains change from frame to frame.
+        let c = &cases[0];
+        assert!((c.gain_of(0) - c.gain_of(1)).abs() > 0.1);
+        assert!((axis_error_rad(PI - 0.01, 0.01) + 0.02).abs() < 1e-12);
     }
 }

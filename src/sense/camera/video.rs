@@ -256,6 +256,16 @@ impl<R: Read> Y4mReader<R> {
         self.frames
     }
 
+    /// Bytes of one frame's planes (its `FRAME` header not counted).
+    pub fn frame_bytes(&self) -> usize {
+        self.frame_bytes
+    }
+
+    /// Bytes consumed so far (stream header and whole frames).
+    pub fn bytes_read(&self) -> u64 {
+        self.consumed
+    }
+
     /// The next frame's luma plane (8 bits), or `None` at the clean end of the stream.
     pub fn next_frame(&mut self) -> Result<Option<GreyFrame<'_>>, VideoError> {
         let frame_index = self.frames;
