@@ -44,3 +44,4 @@ mod servo_props;
 mod servo_run;
 mod supervision_props;
 mod sweep;
+mod vision;

@@ -36,6 +36,9 @@ pub struct EstimatorSettings {
     pub symmetry_iterations: usize,
     /// Material sample points of the shading test, rings × sectors.
     pub shading_samples: [usize; 2],
+    /// How far around a dark patch or the clamp the copper is not used for the symmetry,
+    /// pixels, in [0, 64] (blur reaches 3 px, H.264 ringing further).
+    pub mask_margin_px: f64,
 }
 
 impl Default for EstimatorSettings {
@@ -46,6 +49,7 @@ impl Default for EstimatorSettings {
             scan_angles: 8,
             symmetry_iterations: 8,
             shading_samples: [10, 48],
+            mask_margin_px: 4.0,
         }
     }
 }
@@ -147,8 +151,11 @@ const SYMMETRY_FLOOR_RAD: f64 = 0.03 * PI / 180.0;
 const MIN_COPPER_GREY: f64 = 25.0;
 /// Largest share of saturated pixels in the region around the disk.
 const MAX_SATURATED_SHARE: f64 = 0.2;
-/// Smallest share of the rays with an edge.
-const MIN_RIM_SHARE: f64 = 0.75;
+/// Smallest share of the rays with an edge on the fitted outline.
+const MIN_RIM_SHARE: f64 = 0.85;
+/// Largest rms distance of the edges from the fitted outline, pixels (a clean rim: 0.05–0.2,
+/// after H.264 about 0.1).
+const MAX_RIM_RMS_PX: f64 = 0.75;
 /// Smallest share of bright cells in the disk's annulus 0.25–0.85 L (patches and clamp
 /// cover about 20 %).
 const MIN_COPPER_SHARE: f64 = 0.6;
@@ -187,6 +194,9 @@ impl Estimator {
                 s.symmetry_iterations.to_string(),
                 "[1, 50]",
             );
+        }
+        if !(s.mask_margin_px.is_finite() && (0.0..=64.0).contains(&s.mask_margin_px)) {
+            return bad("mask_margin_px", s.mask_margin_px.to_string(), "[0, 64]");
         }
         let [r, q] = s.shading_samples;
         if !((2..=100).contains(&r) && (8..=720).contains(&q)) {
@@ -322,7 +332,13 @@ impl Estimator {
             });
         }
         let harm = rim::harmonics(&self.rim, pp).ok_or(Unreadable::NoFit)?;
-        if harm.rms_px > 0.05 * r0 || (harm.mean_radius() / r0 - 1.0).abs() > 0.15 {
+        // A whole outline: nearly every ray has its edge on one smooth curve of about the
+        // expected size (an object over the rim leaves edges off it).
+        let rays = self.settings.rim_rays as f64;
+        if harm.rms_px > MAX_RIM_RMS_PX
+            || (harm.used as f64) < MIN_RIM_SHARE * rays
+            || (harm.mean_radius() / r0 - 1.0).abs() > 0.15
+        {
             return Err(Unreadable::Occluded);
         }
         let centre = harm.fitted_centre();
@@ -345,8 +361,9 @@ impl Estimator {
         }
         self.dark.clear();
         self.dark.resize(nx * ny, false);
-        // Dilated by 4 pixels at least: a blurred edge reaches 3σ ≤ 3 px into the copper.
-        let grow = 4usize.div_ceil(b);
+        // Dilated by `mask_margin_px`: a blurred edge reaches 3σ ≤ 3 px into the copper, a
+        // compressed one rings further.
+        let grow = (self.settings.mask_margin_px / b as f64).ceil().max(1.0) as usize;
         for j in 0..ny {
             for i in 0..nx {
                 if !self.dark_tmp[j * nx + i] {
@@ -425,8 +442,8 @@ impl Estimator {
             _ => unreachable!("two hypotheses at most"),
         };
         let (phi, fit, _) = choice;
-        if fit.rms_px > 0.03 * r0 {
-            return Err(Unreadable::NoFit);
+        if fit.rms_px > MAX_RIM_RMS_PX || (fit.used as f64) < MIN_RIM_SHARE * rays {
+            return Err(Unreadable::Occluded);
         }
         // 7. Quality: the axis' precision against 0.1°, the outline's share and residual.
         let sigma_ref = 0.1f64.to_radians();

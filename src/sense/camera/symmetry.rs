@@ -130,7 +130,9 @@ impl RingModel {
                 ring.yy += v * v;
                 ring.samples += 1;
             }
-            if ring.samples * 2 >= n && ring.samples > 4 * (1 + ring.harmonics + 4) {
+            // At least four samples per coefficient of its model.
+            ring.harmonics = ring.harmonics.min((ring.samples / 4).saturating_sub(5));
+            if ring.samples * 2 >= n && ring.harmonics >= 1 {
                 for a in 0..FULL {
                     for b in 0..a {
                         ring.gram[a][b] = ring.gram[b][a];
