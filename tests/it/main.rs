@@ -15,6 +15,7 @@ mod canopen_peer;
 mod cli_identify;
 mod cli_identify_precession;
 mod cli_model;
+mod cli_vision;
 mod codec_roundtrip;
 mod config_errors;
 mod foxglove_conventions;

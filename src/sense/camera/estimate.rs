@@ -332,13 +332,10 @@ impl Estimator {
             });
         }
         let harm = rim::harmonics(&self.rim, pp).ok_or(Unreadable::NoFit)?;
-        // A whole outline: nearly every ray has its edge on one smooth curve of about the
-        // expected size (an object over the rim leaves edges off it).
+        // An outline of about the expected size (the harmonics up to the fourth follow an
+        // ellipse of the convex side at 0.5 m to 1–2 %; the model fit below is the fine test).
         let rays = self.settings.rim_rays as f64;
-        if harm.rms_px > MAX_RIM_RMS_PX
-            || (harm.used as f64) < MIN_RIM_SHARE * rays
-            || (harm.mean_radius() / r0 - 1.0).abs() > 0.15
-        {
+        if harm.rms_px > (0.02 * r0).max(1.5) || (harm.mean_radius() / r0 - 1.0).abs() > 0.15 {
             return Err(Unreadable::Occluded);
         }
         let centre = harm.fitted_centre();
@@ -442,6 +439,8 @@ impl Estimator {
             _ => unreachable!("two hypotheses at most"),
         };
         let (phi, fit, _) = choice;
+        // A whole outline: nearly every ray has its edge on the model's rim (an object over
+        // the rim leaves edges off it).
         if fit.rms_px > MAX_RIM_RMS_PX || (fit.used as f64) < MIN_RIM_SHARE * rays {
             return Err(Unreadable::Occluded);
         }

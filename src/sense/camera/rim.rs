@@ -32,7 +32,9 @@ pub fn measure(
 ) {
     out.clear();
     let (copper, background) = levels;
-    let tau = background + 0.5 * (copper - background);
+    // A quarter of the way up: the rim can be half as bright as the disk's middle (the convex
+    // side's shading, vignetting); the edge itself is then found at its local mid level.
+    let tau = background + 0.25 * (copper - background);
     let b = binned.factor as f64;
     let step_coarse = b.max(1.0);
     for n in 0..rays {
