@@ -8,8 +8,9 @@
 //! - A mirror cannot be seen at rest (φ = 0 is its own mirror image), nor from the patches
 //!   (their pattern is symmetric). `--motion CLIP` is a clip in which the axis turns in a
 //!   known sense: `--motion-sign +1` if φ increases (from x1 toward x2), −1 if it decreases.
-//!   The image's sense of turning against the known one gives `mirror`. (With the cardioid
-//!   law at ω > 0 and α > 1 the paper's axis turns toward −φ: φ = (π − θ)/2, θ following t.)
+//!   The image's sense of turning against the known one gives `mirror`. (Under the cardioid
+//!   law at ω > 0 the model's axis turns toward +φ: `precess uc track CONFIG --amplitude V
+//!   --json` prints φ(t); a clip of the first part of such a run is a known motion.)
 //! - Then `phi_offset_rad = −s·φ_image(rest)` (s = −1 when mirrored), reduced to (−π/2, π/2]
 //!   (φ is an axis, meaningful mod π), so that the rest clip reads φ = 0.
 //!
