@@ -37,8 +37,12 @@ pub struct TrackArgs {
     pub json: bool,
 }
 
-/// Opens VIDEO (`-`: stdin) and reads its header. Errors are bad input (exit 2).
-pub(super) fn open_video(video: &str) -> Result<(Y4mReader<Box<dyn Read>>, Option<u64>), CliError> {
+/// A video being read, from a file or stdin.
+pub(super) type Video = Y4mReader<Box<dyn Read>>;
+
+/// Opens VIDEO (`-`: stdin) and reads its header, with the file's length when it is a
+/// regular file. Errors are bad input (exit 2).
+pub(super) fn open_video(video: &str) -> Result<(Video, Option<u64>), CliError> {
     let (reader, len): (Box<dyn Read>, Option<u64>) = if video == "-" {
         (
             Box::new(BufReader::with_capacity(1 << 20, std::io::stdin())),

@@ -202,7 +202,7 @@ impl CameraGeometry {
     /// transverse displacement w, pixels; `None` at or behind the camera's plane.
     pub fn project(&self, x1_m: f64, x2_m: f64, w_m: f64) -> Option<[f64; 2]> {
         let depth = self.distance_m - self.side.sign() * w_m;
-        if !(depth > 1e-9) {
+        if depth.is_nan() || depth <= 1e-9 {
             return None;
         }
         let (s, c) = self.phi_offset_rad.sin_cos();

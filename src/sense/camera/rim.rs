@@ -177,7 +177,8 @@ impl Harmonics {
     }
 }
 
-/// Solves the symmetric positive system `a x = b` (n ≤ 9) by Cholesky; `None` if singular.
+/// Solves the symmetric positive system `a x = b` by Cholesky; `None` if singular.
+#[allow(clippy::needless_range_loop)] // index-wise matrix algebra reads as the textbook's
 pub fn solve_spd<const N: usize>(a: &[[f64; N]; N], b: &[f64; N]) -> Option<[f64; N]> {
     let mut l = [[0.0; N]; N];
     for i in 0..N {
@@ -187,7 +188,7 @@ pub fn solve_spd<const N: usize>(a: &[[f64; N]; N], b: &[f64; N]) -> Option<[f64
                 s -= l[i][k] * l[j][k];
             }
             if i == j {
-                if !(s > 1e-300) {
+                if s.is_nan() || s <= 1e-300 {
                     return None;
                 }
                 l[i][i] = s.sqrt();

@@ -150,6 +150,7 @@ impl RingModel {
     }
 
     /// The least-squares cost of the symmetric model about β, summed over the rings.
+    #[allow(clippy::needless_range_loop)] // index-wise matrix algebra
     pub fn cost(&self, beta: f64) -> f64 {
         // Column j of T maps reduced coefficient j into the full basis: a₀, then aₘ →
         // (cos 2mβ, sin 2mβ) on (cos 2mψ, sin 2mψ), then the four nuisance terms.
