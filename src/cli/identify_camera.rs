@@ -233,51 +233,13 @@ pub fn run(a: CameraArgs) -> CliResult {
     let second = estimate_all(g1, &rest, rest_name)?;
     let (centre, centre_spread) = mean_centre(&second);
     let (phi_img, phi_spread) = axis_mean(second.iter().map(|r| r.0));
-    if phi_spread > 1.0f64.to_radians() {
-        eprintln!(
-            "precess: warning: the rest clip's axis spreads by {:.2}° rms: did the shell move?",
-            phi_spread.to_degrees()
-        );
-    }
+    warn_spread(phi_spread);
     let g2 = CameraGeometry {
         principal_point_px: centre,
         ..g0
     };
     // The mirror, from the motion clip.
-    let (mirror, motion) = match (&a.motion, a.motion_sign) {
-        (Some(clip), Some(sign)) => {
-            let name = if clip == "-" {
-                "<stdin>"
-            } else {
-                clip.as_str()
-            };
-            let (mut r, _) = open_video(clip)?;
-            check_size(name, &r, &setup, &a.config)?;
-            let frames = read_frames(name, &mut r, a.max_frames)?;
-            let rows = estimate_all(g2, &frames, name)?;
-            let mut unwrap = AxisUnwrapper::new();
-            let phis: Vec<f64> = rows.iter().filter_map(|r| unwrap.push(r.0)).collect();
-            let turn = phis.last().copied().unwrap_or(0.0) - phis.first().copied().unwrap_or(0.0);
-            if turn.abs() < MIN_TURN_RAD {
-                return Err(CliError::bad_input(format!(
-                    "--motion {name}: the axis turns by {:.2}° only: at least 3° are needed to \
-                     tell the mirror",
-                    turn.to_degrees()
-                )));
-            }
-            let mirror = turn.signum() as i32 != sign;
-            (
-                mirror,
-                Some(MotionJson {
-                    frames: frames.len(),
-                    read: rows.len(),
-                    image_turn_rad: turn,
-                    motion_sign: sign,
-                }),
-            )
-        }
-        _ => (setup.camera.mirror, None),
-    };
+    let (mirror, motion) = identify_mirror(&a, &setup, g2)?;
     let s = if mirror { -1.0 } else { 1.0 };
     let half = std::f64::consts::FRAC_PI_2;
     let mut offset = (-s * phi_img).rem_euclid(std::f64::consts::PI);
@@ -335,6 +297,58 @@ pub fn run(a: CameraArgs) -> CliResult {
         );
     }
     Ok(())
+}
+
+/// `mirror` from the motion clip (the sense of its turn in the image against the known
+/// one), or the configured value without one.
+fn identify_mirror(
+    a: &CameraArgs,
+    setup: &CameraSetup,
+    g2: CameraGeometry,
+) -> Result<(bool, Option<MotionJson>), CliError> {
+    Ok(match (&a.motion, a.motion_sign) {
+        (Some(clip), Some(sign)) => {
+            let name = if clip == "-" {
+                "<stdin>"
+            } else {
+                clip.as_str()
+            };
+            let (mut r, _) = open_video(clip)?;
+            check_size(name, &r, &setup, &a.config)?;
+            let frames = read_frames(name, &mut r, a.max_frames)?;
+            let rows = estimate_all(g2, &frames, name)?;
+            let mut unwrap = AxisUnwrapper::new();
+            let phis: Vec<f64> = rows.iter().filter_map(|r| unwrap.push(r.0)).collect();
+            let turn = phis.last().copied().unwrap_or(0.0) - phis.first().copied().unwrap_or(0.0);
+            if turn.abs() < MIN_TURN_RAD {
+                return Err(CliError::bad_input(format!(
+                    "--motion {name}: the axis turns by {:.2}° only: at least 3° are needed to \
+                     tell the mirror",
+                    turn.to_degrees()
+                )));
+            }
+            let mirror = turn.signum() as i32 != sign;
+            (
+                mirror,
+                Some(MotionJson {
+                    frames: frames.len(),
+                    read: rows.len(),
+                    image_turn_rad: turn,
+                    motion_sign: sign,
+                }),
+            )
+        }
+        _ => (setup.camera.mirror, None),
+    })
+}
+
+fn warn_spread(phi_spread: f64) {
+    if phi_spread > 1.0f64.to_radians() {
+        eprintln!(
+            "precess: warning: the rest clip's axis spreads by {:.2}° rms: did the shell move?",
+            phi_spread.to_degrees()
+        );
+    }
 }
 
 fn write_camera(

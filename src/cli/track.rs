@@ -238,6 +238,52 @@ pub fn run(a: TrackArgs) -> CliResult {
         );
         return Err(err);
     }
+    report(
+        &a,
+        Tally {
+            n,
+            fps: reader.fps(),
+            size: (reader.width(), reader.height()),
+            seconds,
+            slowest,
+            qualities,
+            ks,
+            unreadable,
+            first,
+            last,
+        },
+    );
+    Ok(())
+}
+
+/// What the frames of a stream gave.
+struct Tally {
+    n: u64,
+    fps: f64,
+    size: (usize, usize),
+    seconds: f64,
+    slowest: f64,
+    qualities: Vec<f64>,
+    ks: Vec<f64>,
+    unreadable: BTreeMap<&'static str, u64>,
+    first: Option<f64>,
+    last: Option<f64>,
+}
+
+/// Prints the summary (JSON with --json).
+fn report(a: &TrackArgs, t: Tally) {
+    let Tally {
+        n,
+        fps,
+        size,
+        seconds,
+        slowest,
+        qualities,
+        ks,
+        unreadable,
+        first,
+        last,
+    } = t;
     let read = ks.len() as u64;
     let mut sorted = qualities.clone();
     sorted.sort_by(f64::total_cmp);
@@ -267,9 +313,9 @@ pub fn run(a: TrackArgs) -> CliResult {
     if a.json {
         let j = TrackJson {
             frames: n,
-            fps: reader.fps(),
-            width_px: reader.width(),
-            height_px: reader.height(),
+            fps: fps,
+            width_px: size.0,
+            height_px: size.1,
             estimator_ms_per_frame: ms,
             estimator_ms_max: slowest * 1e3,
             read,
@@ -288,11 +334,10 @@ pub fn run(a: TrackArgs) -> CliResult {
         println!(
             "{n} frames at {:.3} fps: {read} read, {} unreadable; quality mean {:.3}; estimator \
              {ms:.3} ms/frame; wrote {}",
-            reader.fps(),
+            fps,
             n - read,
             quality.mean,
             a.out.display()
         );
     }
-    Ok(())
 }

@@ -16,6 +16,7 @@ mod cli_identify;
 mod cli_identify_precession;
 mod cli_model;
 mod cli_vision;
+mod code_shape;
 mod codec_roundtrip;
 mod config_errors;
 mod foxglove_conventions;

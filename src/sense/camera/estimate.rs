@@ -252,27 +252,12 @@ impl Estimator {
             .unwrap_or_else(Estimate::unreadable))
     }
 
-    fn estimate_checked(&mut self, frame: &GreyFrame<'_>) -> Result<Estimate, Unreadable> {
-        let g = self.geometry;
-        let r0 = g.flat_radius_px();
-        let pp = g.principal_point_px;
-        let b = self.bin_factor();
-        // 1. Bin the disk's region (the outline lies within [0.9, 1.1] r0 for |k|L ≤ 2 at the
-        //    distances a rig uses; the levels read a ring out to 1.35 r0).
-        let reach = 1.4 * r0 + 2.0 * b as f64;
-        let clip = |c: f64, n: u32| (c.max(0.0) as usize).min(n as usize);
-        let region = [
-            clip(pp[0] - reach, g.width_px),
-            clip(pp[1] - reach, g.height_px),
-            clip(pp[0] + reach + 1.0, g.width_px),
-            clip(pp[1] + reach + 1.0, g.height_px),
-        ];
-        self.binned.compute(frame, region, b);
+    /// Copper (the 70th percentile between 0.25 and 0.85 of the radius) and background (a
+    /// ring outside) levels of the binned region, and the checks on them.
+    fn levels(&mut self, r0: f64) -> Result<(f64, f64), Unreadable> {
+        let pp = self.geometry.principal_point_px;
         let bn = &self.binned;
-        if bn.nx < 8 || bn.ny < 8 {
-            return Err(Unreadable::NoShell);
-        }
-        // 2. Levels.
+        let b = bn.factor;
         let centre_cell = bn.cell_of(pp[0], pp[1]);
         let r0_cells = r0 / b as f64;
         self.levels.clear();
@@ -314,36 +299,14 @@ impl Estimator {
         if (bright as f64) < MIN_COPPER_SHARE * self.levels.len() as f64 {
             return Err(Unreadable::Occluded);
         }
-        // 3. Outline.
-        rim::measure(
-            frame,
-            bn,
-            pp,
-            r0,
-            (copper, bg),
-            self.settings.rim_rays,
-            &mut self.rim,
-        );
-        if (self.rim.len() as f64) < MIN_RIM_SHARE * self.settings.rim_rays as f64 {
-            return Err(if self.rim.len() < self.settings.rim_rays / 4 {
-                Unreadable::NoShell
-            } else {
-                Unreadable::Occluded
-            });
-        }
-        let harm = rim::harmonics(&self.rim, pp).ok_or(Unreadable::NoFit)?;
-        // An outline of about the expected size (the harmonics up to the fourth follow an
-        // ellipse of the convex side at 0.5 m to 1–2 %; the model fit below is the fine test).
-        let rays = self.settings.rim_rays as f64;
-        if harm.rms_px > (0.02 * r0).max(1.5) || (harm.mean_radius() / r0 - 1.0).abs() > 0.15 {
-            return Err(Unreadable::Occluded);
-        }
-        let centre = harm.fitted_centre();
-        // 4. Dark cells inside the disk (patches, clamp), dilated by one cell.
-        let c_cell = bn.cell_of(centre[0], centre[1]);
-        // The copper reaches to 3 px (blur) inside the outline's smallest radius; a sample
-        // reads the cells around it.
-        let inner = (harm.min_radius() - 3.0) / b as f64 - 1.0;
+        Ok((copper, bg))
+    }
+
+    /// Marks the dark cells within `inner` cells of `c_cell` (patches, clamp) and dilates
+    /// them by `mask_margin_px`.
+    fn mask_dark(&mut self, c_cell: [f64; 2], inner: f64, copper: f64, bg: f64) {
+        let bn = &self.binned;
+        let b = bn.factor;
         let (nx, ny) = (bn.nx, bn.ny);
         self.dark_tmp.clear();
         self.dark_tmp.resize(nx * ny, false);
@@ -373,6 +336,61 @@ impl Estimator {
                 }
             }
         }
+    }
+
+    fn estimate_checked(&mut self, frame: &GreyFrame<'_>) -> Result<Estimate, Unreadable> {
+        let g = self.geometry;
+        let r0 = g.flat_radius_px();
+        let pp = g.principal_point_px;
+        let b = self.bin_factor();
+        // 1. Bin the disk's region (the outline lies within [0.9, 1.1] r0 for |k|L ≤ 2 at the
+        //    distances a rig uses; the levels read a ring out to 1.35 r0).
+        let reach = 1.4 * r0 + 2.0 * b as f64;
+        let clip = |c: f64, n: u32| (c.max(0.0) as usize).min(n as usize);
+        let region = [
+            clip(pp[0] - reach, g.width_px),
+            clip(pp[1] - reach, g.height_px),
+            clip(pp[0] + reach + 1.0, g.width_px),
+            clip(pp[1] + reach + 1.0, g.height_px),
+        ];
+        self.binned.compute(frame, region, b);
+        let bn = &self.binned;
+        if bn.nx < 8 || bn.ny < 8 {
+            return Err(Unreadable::NoShell);
+        }
+        // 2. Levels.
+        let (copper, bg) = self.levels(r0)?;
+        let bn = &self.binned;
+        // 3. Outline.
+        rim::measure(
+            frame,
+            bn,
+            pp,
+            r0,
+            (copper, bg),
+            self.settings.rim_rays,
+            &mut self.rim,
+        );
+        if (self.rim.len() as f64) < MIN_RIM_SHARE * self.settings.rim_rays as f64 {
+            return Err(if self.rim.len() < self.settings.rim_rays / 4 {
+                Unreadable::NoShell
+            } else {
+                Unreadable::Occluded
+            });
+        }
+        let harm = rim::harmonics(&self.rim, pp).ok_or(Unreadable::NoFit)?;
+        // An outline of about the expected size (the harmonics up to the fourth follow an
+        // ellipse of the convex side at 0.5 m to 1–2 %; the model fit below is the fine test).
+        let rays = self.settings.rim_rays as f64;
+        if harm.rms_px > (0.02 * r0).max(1.5) || (harm.mean_radius() / r0 - 1.0).abs() > 0.15 {
+            return Err(Unreadable::Occluded);
+        }
+        let centre = harm.fitted_centre();
+        // 4. Dark cells inside the disk (patches, clamp), dilated.
+        let c_cell = self.binned.cell_of(centre[0], centre[1]);
+        let inner = (harm.min_radius() - 3.0) / b as f64 - 1.0;
+        self.mask_dark(c_cell, inner, copper, bg);
+        let bn = &self.binned;
         // 5. The pair of axes, from the rings between the clamp and the outline (its sharp
         //    edge is the rim fit's business).
         let r_in = (0.15 * harm.mean_radius() / b as f64).max(2.0);
@@ -412,33 +430,7 @@ impl Estimator {
             );
             hyps.push((phi, fit, share));
         }
-        let choice = match hyps.as_slice() {
-            [] => return Err(Unreadable::NoFit),
-            [only] => *only,
-            [a, b] => {
-                // The outline decides when one axis cannot explain it (from the convex side
-                // the outline is always shorter along e(φ); from the concave side it can be
-                // longer by at most 3L²/8d²): the other's k hits its bounds and fits badly.
-                let rim_ratio = a.1.rms_px.max(1e-6) / b.1.rms_px.max(1e-6);
-                if !(1.0 / RIM_DECIDES..=RIM_DECIDES).contains(&rim_ratio) {
-                    if rim_ratio < 1.0 { *a } else { *b }
-                } else {
-                    // Else the shading: the right axis explains the grey levels by the
-                    // normal's angle alone.
-                    match (a.2, b.2) {
-                        (Some(sa), Some(sb)) => {
-                            if (sa - sb).abs() < SHADING_DECIDES * sa.max(sb) {
-                                return Err(Unreadable::Ambiguous);
-                            }
-                            if sa < sb { *a } else { *b }
-                        }
-                        _ => return Err(Unreadable::Ambiguous),
-                    }
-                }
-            }
-            _ => unreachable!("two hypotheses at most"),
-        };
-        let (phi, fit, _) = choice;
+        let (phi, fit, _) = choose(&hyps)?;
         // A whole outline: nearly every ray has its edge on the model's rim (an object over
         // the rim leaves edges off it).
         if fit.rms_px > MAX_RIM_RMS_PX || (fit.used as f64) < MIN_RIM_SHARE * rays {
@@ -459,6 +451,40 @@ impl Estimator {
             centre_px: fit.centre,
         })
     }
+}
+
+/// One hypothesis: the material φ, its rim fit, its shading test's share.
+type Hypothesis = (f64, rim::RimFit, Option<f64>);
+
+/// Which of the two axes bends: the outline when one axis cannot explain it, else the
+/// shading test; neither decisive → ambiguous.
+fn choose(hyps: &[Hypothesis]) -> Result<Hypothesis, Unreadable> {
+    Ok(match hyps {
+        [] => return Err(Unreadable::NoFit),
+        [only] => *only,
+        [a, b] => {
+            // The outline decides when one axis cannot explain it (from the convex side
+            // the outline is always shorter along e(φ); from the concave side it can be
+            // longer by at most 3L²/8d²): the other's k hits its bounds and fits badly.
+            let rim_ratio = a.1.rms_px.max(1e-6) / b.1.rms_px.max(1e-6);
+            if !(1.0 / RIM_DECIDES..=RIM_DECIDES).contains(&rim_ratio) {
+                if rim_ratio < 1.0 { *a } else { *b }
+            } else {
+                // Else the shading: the right axis explains the grey levels by the
+                // normal's angle alone.
+                match (a.2, b.2) {
+                    (Some(sa), Some(sb)) => {
+                        if (sa - sb).abs() < SHADING_DECIDES * sa.max(sb) {
+                            return Err(Unreadable::Ambiguous);
+                        }
+                        if sa < sb { *a } else { *b }
+                    }
+                    _ => return Err(Unreadable::Ambiguous),
+                }
+            }
+        }
+        _ => unreachable!("two hypotheses at most"),
+    })
 }
 
 /// An estimator that cannot be built.
