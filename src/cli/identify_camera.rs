@@ -314,7 +314,7 @@ fn identify_mirror(
                 clip.as_str()
             };
             let (mut r, _) = open_video(clip)?;
-            check_size(name, &r, &setup, &a.config)?;
+            check_size(name, &r, setup, &a.config)?;
             let frames = read_frames(name, &mut r, a.max_frames)?;
             let rows = estimate_all(g2, &frames, name)?;
             let mut unwrap = AxisUnwrapper::new();

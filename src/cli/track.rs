@@ -313,7 +313,7 @@ fn report(a: &TrackArgs, t: Tally) {
     if a.json {
         let j = TrackJson {
             frames: n,
-            fps: fps,
+            fps,
             width_px: size.0,
             height_px: size.1,
             estimator_ms_per_frame: ms,
