@@ -12,6 +12,7 @@ use serde::Serialize;
 
 use precess::config::Config;
 use precess::experiment::axis_series::{AxisSeries, fit_figure, parse_axis_csv};
+use precess::experiment::track_csv::{is_track_csv, parse_track_csv};
 use precess::model::ActuatorParams;
 use precess::model::precession_fit::{
     FitParameter, PrecessionFit, PrecessionModel, fit_precession,
@@ -22,9 +23,17 @@ use super::{CliError, CliResult};
 /// Arguments of `identify precession`.
 #[derive(Args, Debug)]
 pub struct PrecessionArgs {
-    /// The measured series: CSV with the columns t_phase_rad,phi_rad (φ an axis, mod π).
+    /// The measured series: CSV with the columns t_phase_rad,phi_rad (φ an axis, mod π), or
+    /// the CSV of `precess track` (t_s,phi_rad,k_per_m,quality) with --rate-rad-per-s.
     #[arg(long)]
     csv: PathBuf,
+    /// For a `precess track` CSV: the run's rate ω, rad/s (a number or e.g. "pi/150"); the
+    /// phase of each frame is t = phase0 + ω·t_s.
+    #[arg(long, allow_hyphen_values = true, value_name = "OMEGA")]
+    rate_rad_per_s: Option<String>,
+    /// For a `precess track` CSV: the run's phase at t_s = 0, rad (default 0).
+    #[arg(long, allow_hyphen_values = true, value_name = "T0")]
+    phase0_rad: Option<String>,
     /// The cardioid amplitude V̄ of the measurement, volts (> 0).
     #[arg(long, allow_hyphen_values = true)]
     amplitude: f64,
@@ -109,8 +118,7 @@ pub fn run(a: PrecessionArgs) -> CliResult {
     let csv_name = a.csv.display().to_string();
     let text = std::fs::read_to_string(&a.csv)
         .map_err(|e| CliError::bad_input(format!("--csv {csv_name}: cannot read: {e}")))?;
-    let series =
-        parse_axis_csv(&text).map_err(|e| CliError::bad_input(format!("{csv_name}: {e}")))?;
+    let series = read_series(&a, &text, &csv_name)?;
     let start = model.start();
     let t0 = Instant::now();
     let fit = fit_precession(&model, &start, &which, &series.t_phase_rad, &series.phi_rad)
@@ -132,6 +140,40 @@ pub fn run(a: PrecessionArgs) -> CliResult {
 
 /// The model the fit starts from: `--config`'s shell and actuators (or the embedded
 /// prototype's) at `--amplitude`.
+/// The series of `text`: the paper's `t_phase_rad,phi_rad`, or a `precess track` CSV whose
+/// t_s the run's law (--rate-rad-per-s, --phase0-rad) turns into the phase.
+fn read_series(a: &PrecessionArgs, text: &str, csv_name: &str) -> Result<AxisSeries, CliError> {
+    let angle = |flag: &str, v: &str| {
+        precess::config::angle::parse_angle(v).ok_or_else(|| {
+            CliError::bad_input(format!(
+                "{flag} {v}: not an angle: give a number or a multiple of pi such as \"pi/150\""
+            ))
+        })
+    };
+    if is_track_csv(text) {
+        let Some(rate) = &a.rate_rad_per_s else {
+            return Err(CliError::bad_input(format!(
+                "--csv {csv_name}: a `precess track` CSV (column t_s): give --rate-rad-per-s \
+                 (and --phase0-rad, default 0) to turn t_s into the law's phase"
+            )));
+        };
+        let rate = angle("--rate-rad-per-s", rate)?;
+        let phase0 = match &a.phase0_rad {
+            Some(p) => angle("--phase0-rad", p)?,
+            None => 0.0,
+        };
+        return parse_track_csv(text, rate, phase0)
+            .map_err(|e| CliError::bad_input(format!("{csv_name}: {e}")));
+    }
+    if a.rate_rad_per_s.is_some() || a.phase0_rad.is_some() {
+        return Err(CliError::bad_input(format!(
+            "--rate-rad-per-s and --phase0-rad apply to a `precess track` CSV (column t_s); \
+             {csv_name} gives the phase itself (t_phase_rad)"
+        )));
+    }
+    parse_axis_csv(text).map_err(|e| CliError::bad_input(format!("{csv_name}: {e}")))
+}
+
 fn load_model(a: &PrecessionArgs) -> Result<PrecessionModel, CliError> {
     let cfg = match &a.config {
         Some(p) => Config::load_for_model(p).map_err(|e| CliError::bad_input(e.to_string()))?,

@@ -76,6 +76,10 @@ pub enum BenchCommand {
     /// topic (the log's encoder against serde_json), bytes per tick, and the zstd level
     /// against size and speed.
     Log(BenchLogArgs),
+    /// The camera estimator's accuracy against its speed on rendered frames: both sides,
+    /// 0.5–2 m, the disk filling 40–90 % of the image, gains ±30 %, noise, blur; a table per
+    /// setting, per case and per light position (SVG and JSON with --out).
+    Vision(super::bench_vision::BenchVisionArgs),
 }
 
 /// Arguments of `bench log`.
@@ -497,6 +501,7 @@ pub fn run_bench(cmd: BenchCommand) -> CliResult {
     match cmd {
         BenchCommand::Servo(a) => super::bench_servo::run(a),
         BenchCommand::Log(a) => run_bench_log(a),
+        BenchCommand::Vision(a) => super::bench_vision::run(a),
         BenchCommand::Loop(a) => {
             if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 86_400.0) {
                 return Err(CliError::bad_input(format!(
